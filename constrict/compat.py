@@ -1,0 +1,126 @@
+"""The one place that knows which dolfinx is installed.
+
+Debian 12 ships dolfinx 0.5.2 (UFL 2022.2, basix 0.5) and Debian 13 ships
+dolfinx 0.9.0 (UFL 2024.2, basix 0.9). Everything version-specific in the
+project goes through the functions below; no other module may test
+``dolfinx.__version__``.
+
+Differences absorbed here
+-------------------------
+* elements and spaces: ``ufl.VectorElement`` + ``fem.FunctionSpace`` (0.5) vs
+  ``basix.ufl.element(..., shape=)`` + ``fem.functionspace`` (0.9);
+* form compilation options: ``form_compiler_params``/``jit_params`` (0.5) vs
+  ``form_compiler_options``/``jit_options`` (0.9);
+* the PETSc vector of a Function: ``u.vector`` (0.5) vs ``u.x.petsc_vec``;
+* the cell-to-dof map: an ``AdjacencyList`` (0.5) vs a 2D array (0.9);
+* ``dolfinx.io.gmshio.model_to_mesh`` returns a tuple in both versions.
+"""
+from __future__ import annotations
+
+import numpy as np
+import dolfinx
+import dolfinx.fem
+import ufl
+
+DOLFINX_VERSION = tuple(int(p) for p in dolfinx.__version__.split(".")[:2])
+LEGACY = DOLFINX_VERSION < (0, 7)  # 0.5/0.6 API (Debian 12)
+
+
+def lagrange_space(mesh, degree: int, shape: tuple[int, ...] = ()):
+    """Continuous Lagrange space of ``degree`` with value ``shape`` on ``mesh``."""
+    return dolfinx_space(mesh, lagrange_element(mesh, degree, shape))
+
+
+def lagrange_element(mesh, degree: int, shape: tuple[int, ...] = ()):
+    """A continuous Lagrange element (a UFL element on 0.5, a basix.ufl one on 0.9)."""
+    if LEGACY:
+        cell = mesh.ufl_cell()
+        if shape == ():
+            return ufl.FiniteElement("Lagrange", cell, degree)
+        if len(shape) == 1:
+            return ufl.VectorElement("Lagrange", cell, degree, dim=shape[0])
+        return ufl.TensorElement("Lagrange", cell, degree, shape=shape)
+    import basix.ufl
+
+    return basix.ufl.element("Lagrange", mesh.basix_cell(), degree, shape=shape)
+
+
+def mixed_element(elements):
+    """Mixed element of ``elements`` (built by :func:`lagrange_element`)."""
+    if LEGACY:
+        return ufl.MixedElement(list(elements))
+    import basix.ufl
+
+    return basix.ufl.mixed_element(list(elements))
+
+
+def dolfinx_space(mesh, element):
+    """Function space on ``mesh`` of ``element``."""
+    if LEGACY:
+        return dolfinx.fem.FunctionSpace(mesh, element)
+    return dolfinx.fem.functionspace(mesh, element)
+
+
+def form(expression, quadrature_degree: int | None = None, optimize: bool = True):
+    """Compile a UFL form.
+
+    ``quadrature_degree`` is passed to the measures by the caller; here only
+    the C compiler flags are chosen: ``-O2`` (``optimize``) or ``-O0`` (for
+    forms assembled once, whose kernel compile time dominates).
+    """
+    cflags = ["-O2"] if optimize else ["-O0"]
+    if LEGACY:
+        return dolfinx.fem.form(expression, jit_params={"cffi_extra_compile_args": cflags})
+    return dolfinx.fem.form(expression, jit_options={"cffi_extra_compile_args": cflags})
+
+
+def petsc_vec(u):
+    """The PETSc vector wrapping the dofs of Function ``u``."""
+    return u.vector if LEGACY else u.x.petsc_vec
+
+
+def cell_dofs(V) -> np.ndarray:
+    """Cell-to-dof map of (non-mixed) space ``V`` as an (ncells, ndofs_per_cell) array."""
+    dm = V.dofmap.list
+    if hasattr(dm, "array"):  # AdjacencyList (0.5)
+        n = dm.num_nodes
+        return np.asarray(dm.array).reshape(n, -1)
+    return np.asarray(dm)
+
+
+def model_to_mesh(gmsh_model, comm, rank: int = 0, gdim: int = 2):
+    """Convert the current gmsh model to (mesh, cell_tags, facet_tags)."""
+    from dolfinx.io import gmshio
+
+    out = gmshio.model_to_mesh(gmsh_model, comm, rank, gdim=gdim)
+    if isinstance(out, tuple):
+        return out[0], out[1], out[2]
+    return out.mesh, out.cell_tags, out.facet_tags  # dolfinx >= 0.10
+
+
+def tag_indices(tags, value: int) -> np.ndarray:
+    """Entity indices of MeshTags ``tags`` that carry ``value``."""
+    return np.asarray(tags.indices[tags.values == value], dtype=np.int32)
+
+
+def versions() -> dict[str, str]:
+    """Versions of the numerical stack, for run metadata."""
+    import basix
+    import petsc4py
+    import scipy
+
+    out = {
+        "dolfinx": dolfinx.__version__,
+        "ufl": getattr(ufl, "__version__", "unknown"),
+        "basix": basix.__version__,
+        "petsc4py": petsc4py.__version__,
+        "scipy": scipy.__version__,
+        "numpy": np.__version__,
+    }
+    try:
+        import gmsh
+
+        out["gmsh"] = gmsh.__version__
+    except ImportError:  # pragma: no cover
+        out["gmsh"] = "missing"
+    return out
