@@ -45,6 +45,15 @@ def lagrange_element(mesh, degree: int, shape: tuple[int, ...] = ()):
     return basix.ufl.element("Lagrange", mesh.basix_cell(), degree, shape=shape)
 
 
+def dg0_space(mesh):
+    """Piecewise-constant (DG0) scalar space, e.g. for cellwise output."""
+    if LEGACY:
+        return dolfinx_space(mesh, ufl.FiniteElement("DG", mesh.ufl_cell(), 0))
+    import basix.ufl
+
+    return dolfinx_space(mesh, basix.ufl.element("DG", mesh.basix_cell(), 0))
+
+
 def mixed_element(elements):
     """Mixed element of ``elements`` (built by :func:`lagrange_element`)."""
     if LEGACY:

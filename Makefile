@@ -1,0 +1,30 @@
+# make run        set up, then run the quick default study into runs/
+# make test       set up, then the tests (not the slow ones)
+# make test-all   set up, then all tests, slow ones included
+# make setup      Debian packages + .venv + editable install (scripts/setup.sh)
+# Variables: CONFIG (default quick), ARGS (more `constrict run` arguments),
+#            PYTEST_ARGS (more pytest arguments).
+PY := .venv/bin/python
+CONFIG ?= quick
+ARGS ?=
+PYTEST_ARGS ?=
+
+.PHONY: setup run test test-all list clean-runs
+
+setup:
+	@bash scripts/setup.sh
+
+run: setup
+	$(PY) -m constrict.cli run $(CONFIG) $(ARGS)
+
+list: setup
+	@$(PY) -m constrict.cli list
+
+test: setup
+	$(PY) -m pytest -q $(PYTEST_ARGS)
+
+test-all: setup
+	$(PY) -m pytest -q -m "" $(PYTEST_ARGS)
+
+clean-runs:
+	rm -rf runs

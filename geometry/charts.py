@@ -1,0 +1,130 @@
+"""Planar parameter domains (charts) built with gmsh.
+
+The 3D membrane is described on a flat chart (gdim 2): a disk or an annulus
+in the (ξ¹, ξ²) plane. The embedding X0(ξ) of the reference surface is a P2
+field on that chart (see :mod:`geometry.surfaces`), the finite-element
+analogue of the study's IGA parametric domain (model.md §3).
+
+Facet tags: ``INNER`` (annulus hole edge) and ``OUTER`` (outer edge).
+Element size follows ``h(ρ) = clip(grading·ρ, size_inner, size_outer)`` in the
+chart, ρ the chart radius: with grading ≈ 2π/(elements per ring) the mesh is
+geometric (isotropic in log ρ) near a small hole and uniform further out.
+"""
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+from mpi4py import MPI
+
+from constrict import compat
+
+log = logging.getLogger(__name__)
+
+INNER = 1
+OUTER = 2
+SURFACE = 10
+
+
+@dataclass
+class Chart:
+    """A planar chart mesh with its tagged edges.
+
+    Attributes
+    ----------
+    mesh : dolfinx.mesh.Mesh
+        Triangles in the plane (gdim 2).
+    facet_tags : MeshTags
+        ``INNER`` / ``OUTER`` boundary facets.
+    inner_radius, outer_radius : float
+        Chart radii (inner 0 for a disk).
+    """
+
+    mesh: object
+    facet_tags: object
+    inner_radius: float
+    outer_radius: float
+
+
+_GMSH_READY = False
+
+
+def _gmsh_session():
+    """Initialise gmsh once per process (gmsh 4.8 has no ``isInitialized``) and silence it."""
+    global _GMSH_READY
+    import gmsh
+
+    if not _GMSH_READY:
+        gmsh.initialize()
+        _GMSH_READY = True
+    gmsh.option.setNumber("General.Terminal", 0)
+    gmsh.option.setNumber("General.Verbosity", 0)
+    return gmsh
+
+
+def _size_field(gmsh, size_inner: float, size_outer: float, grading: float):
+    """Background size field h(ρ) = min(max(grading·ρ, size_inner), size_outer)."""
+    field = gmsh.model.mesh.field.add("MathEval")
+    expr = f"Min(Max({grading:.17g}*Sqrt(x*x+y*y), {size_inner:.17g}), {size_outer:.17g})"
+    gmsh.model.mesh.field.setString(field, "F", expr)
+    gmsh.model.mesh.field.setAsBackgroundMesh(field)
+    for opt in ("Mesh.MeshSizeExtendFromBoundary", "Mesh.MeshSizeFromPoints",
+                "Mesh.MeshSizeFromCurvature"):
+        gmsh.option.setNumber(opt, 0)
+
+
+def annulus_chart(inner_radius: float, outer_radius: float, size_inner: float,
+                  size_outer: float, grading: float = 0.25, comm=MPI.COMM_WORLD) -> Chart:
+    """Annulus ``inner_radius < ρ < outer_radius`` meshed with triangles.
+
+    Parameters
+    ----------
+    inner_radius, outer_radius : chart radii (chart length units).
+    size_inner, size_outer : element size bounds in the chart.
+    grading : element size per unit radius, h ≈ grading·ρ between the bounds.
+    """
+    if not 0.0 < inner_radius < outer_radius:
+        raise ValueError(f"annulus needs 0 < inner_radius < outer_radius, got "
+                         f"{inner_radius}, {outer_radius}")
+    gmsh = _gmsh_session()
+    gmsh.model.add("annulus")
+    occ = gmsh.model.occ
+    outer = occ.addDisk(0, 0, 0, outer_radius, outer_radius)
+    hole = occ.addDisk(0, 0, 0, inner_radius, inner_radius)
+    occ.cut([(2, outer)], [(2, hole)])
+    occ.synchronize()
+    surfaces = gmsh.model.getEntities(2)
+    gmsh.model.addPhysicalGroup(2, [s[1] for s in surfaces], SURFACE)
+    inner_curves, outer_curves = [], []
+    for dim, tag in gmsh.model.getBoundary(surfaces, oriented=False):
+        x, y, _ = gmsh.model.occ.getCenterOfMass(dim, tag)
+        bb = gmsh.model.getBoundingBox(dim, tag)
+        extent = max(abs(bb[0]), abs(bb[3]))
+        (inner_curves if extent < 0.5 * (inner_radius + outer_radius) else outer_curves).append(tag)
+    gmsh.model.addPhysicalGroup(1, inner_curves, INNER)
+    gmsh.model.addPhysicalGroup(1, outer_curves, OUTER)
+    _size_field(gmsh, size_inner, size_outer, grading)
+    gmsh.model.mesh.generate(2)
+    gmsh.model.mesh.optimize("Netgen")
+    mesh, _, facet_tags = compat.model_to_mesh(gmsh.model, comm, 0, gdim=2)
+    gmsh.model.remove()
+    log.info("annulus chart: %d cells", mesh.topology.index_map(2).size_global)
+    return Chart(mesh, facet_tags, inner_radius, outer_radius)
+
+
+def disk_chart(radius: float, size: float, comm=MPI.COMM_WORLD) -> Chart:
+    """Disk ``ρ < radius`` with uniform element size ``size``; its edge is ``OUTER``."""
+    gmsh = _gmsh_session()
+    gmsh.model.add("disk")
+    disk = gmsh.model.occ.addDisk(0, 0, 0, radius, radius)
+    gmsh.model.occ.synchronize()
+    gmsh.model.addPhysicalGroup(2, [disk], SURFACE)
+    curves = [t for _, t in gmsh.model.getBoundary([(2, disk)], oriented=False)]
+    gmsh.model.addPhysicalGroup(1, curves, OUTER)
+    _size_field(gmsh, size, size, 1.0)
+    gmsh.model.mesh.generate(2)
+    gmsh.model.mesh.optimize("Netgen")
+    mesh, _, facet_tags = compat.model_to_mesh(gmsh.model, comm, 0, gdim=2)
+    gmsh.model.remove()
+    return Chart(mesh, facet_tags, 0.0, radius)

@@ -1,0 +1,258 @@
+"""3D tube pulling from a flat annular patch (study SOM, "Tube pulling").
+
+Reference: the annulus r_h < ρ < R_p in the plane z = 0 (chart = reference
+patch). Unknowns: displacement u ∈ [P2]³ and tension multiplier λ ∈ P1
+(Taylor–Hood pair). Total potential (see :mod:`weakforms.helfrich`)
+
+    Π(u, λ) = ∫ [W J + λ(J − 1) + W_s] dA0 + Π_IP + Π_rot − σ A_proj(Γ_O) − F ū_z(Γ_I),
+
+where A_proj(Γ_O) = ½∮(X dY − Y dX) is the area enclosed by the outer edge
+(its variation is the edge traction σν, model.md §3) and ū_z(Γ_I) the mean
+height of the hole edge. Edge conditions (as in the axisymmetric model):
+
+* outer edge Γ_O: u_z = 0, normal held at +z (flat), in-plane motion free,
+  traction σ (so the material area is conserved and the edge moves inward);
+* hole edge Γ_I: u_x = u_y = 0, normal held at +z, pulled upward either by a
+  total force F (force control) or to a height h (u_z = h, height control, F
+  then is the reaction: the sum of the residual over the hole's z-dofs).
+"""
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterator
+
+import numpy as np
+import ufl
+import dolfinx.fem as fem
+import dolfinx.fem.petsc as fem_petsc
+from petsc4py import PETSc
+
+from constrict import compat
+from constrict.surface_io import write_quadratic_surface
+from geometry import charts, surfaces
+from solvers.loadstepping import ContinuationError, StepControl, step_load
+from solvers.newton import NewtonSolver, assemble_scalar, default_options
+from weakforms import helfrich as hf
+
+log = logging.getLogger(__name__)
+
+__all__ = ["TubePulling3D", "ContinuationError"]
+
+
+class TubePulling3D:
+    """The 3D tube-pulling problem on an annular chart.
+
+    Parameters (duck-typed config sections; units in brackets)
+    ----------
+    membrane : kappa [pN·nm], kappa_gauss [pN·nm], spontaneous_curvature [1/nm], sigma [pN/nm]
+    geometry : patch_radius [nm], hole_radius [nm]
+    fem : mesh_size [nm], hole_mesh_size [nm], penalty_alpha, shear_modulus [pN/nm],
+          quadrature_degree, newton_rtol, newton_atol, newton_max_it
+    control : "height" or "force" — which load is prescribed on the hole edge.
+    """
+
+    def __init__(self, membrane, geometry, fem_options, control: str = "height", comm=None):
+        from mpi4py import MPI
+
+        if control not in ("height", "force"):
+            raise ValueError(f"control must be 'height' or 'force', got {control!r}")
+        self.control = control
+        self.comm = comm or MPI.COMM_WORLD
+        self.sigma_value = float(membrane.sigma)
+        self.patch_radius = float(geometry.patch_radius)
+        self.hole_radius = float(geometry.hole_radius)
+        grading = fem_options.hole_mesh_size / self.hole_radius
+        self.chart = charts.annulus_chart(self.hole_radius, self.patch_radius,
+                                          fem_options.hole_mesh_size, fem_options.mesh_size,
+                                          grading=grading, comm=self.comm)
+        mesh = self.mesh = self.chart.mesh
+        elem_u = compat.lagrange_element(mesh, 2, (3,))
+        elem_l = compat.lagrange_element(mesh, 1)
+        self.W = compat.dolfinx_space(mesh, compat.mixed_element([elem_u, elem_l]))
+        self.V_u, self.map_u = self.W.sub(0).collapse()
+        self.V_l, self.map_l = self.W.sub(1).collapse()
+        self.map_u = np.asarray(self.map_u)
+        self.map_l = np.asarray(self.map_l)
+
+        self.X0 = fem.Function(self.V_u)
+        self.X0.interpolate(surfaces.flat_patch())
+        self.w = fem.Function(self.W)
+        self.w.x.array[self.map_l] = self.sigma_value  # flat state: λ = σ exactly
+
+        const = lambda v: fem.Constant(mesh, PETSc.ScalarType(v))  # noqa: E731
+        self.params = hf.HelfrichParameters(
+            kappa=const(membrane.kappa), kappa_gauss=const(membrane.kappa_gauss),
+            c0=const(membrane.spontaneous_curvature), shear=const(fem_options.shear_modulus),
+            alpha=const(fem_options.penalty_alpha))
+        self.sigma = const(self.sigma_value)
+        self.force = const(0.0)
+        self.height = const(0.0)
+        self._build_forms(fem_options.quadrature_degree)
+        self._build_bcs()
+        opts = default_options(fem_options.newton_rtol, fem_options.newton_atol,
+                               fem_options.newton_max_it)
+        self.solver = NewtonSolver(self.residual_form, self.jacobian_form, self.w, self.bcs,
+                                   prefix=f"pull3d_{id(self)}_", options=opts)
+        self.reference_area = math.pi * (self.patch_radius ** 2 - self.hole_radius ** 2)
+        log.info("3D tube pulling: %d cells, %d dofs", mesh.topology.index_map(2).size_global,
+                 self.num_dofs)
+
+    # ------------------------------------------------------------------ forms
+    def _build_forms(self, quadrature_degree: int):
+        mesh = self.mesh
+        md = {"quadrature_degree": quadrature_degree}
+        dx = ufl.Measure("dx", domain=mesh, metadata=md)
+        dS = ufl.Measure("dS", domain=mesh, metadata=md)
+        ds = ufl.Measure("ds", domain=mesh, subdomain_data=self.chart.facet_tags, metadata=md)
+        u, lam = ufl.split(self.w)
+        x = self.X0 + u
+        kin = hf.kinematics(x)
+        ref = hf.kinematics(self.X0)
+        p = self.params
+        nu = ufl.FacetNormal(mesh)
+        h_cell = ufl.CellDiameter(mesh) * ufl.sqrt(ref.area_density)  # reference size (nm)
+        h_edge = 0.5 * (h_cell("+") + h_cell("-"))
+        e_z = ufl.as_vector([0.0, 0.0, 1.0])
+
+        bulk = hf.surface_energy(kin, ref, lam, p, dx)
+        ip = hf.interior_penalty_terms(hf.restricted(kin, "+"), hf.restricted(kin, "-"),
+                                       nu("+"), nu("-"), p, h_edge) * dS
+        flat_edges = hf.rotation_condition_terms(kin, nu, e_z, p, h_cell) * (
+            ds(charts.INNER) + ds(charts.OUTER))
+        tension = -self.sigma * hf.enclosed_area_density(x, kin, nu) * ds(charts.OUTER)
+        hole_length = 2 * math.pi * self.hole_radius
+        pull = -(self.force / hole_length) * u[2] * ds(charts.INNER)
+        self.energy = bulk + ip + flat_edges + tension + pull
+
+        v = ufl.TestFunction(self.W)
+        dw = ufl.TrialFunction(self.W)
+        residual = ufl.derivative(self.energy, self.w, v)
+        self.residual_form = compat.form(residual)
+        self.jacobian_form = compat.form(ufl.derivative(residual, self.w, dw))
+        # Reaction (height control): residual of the energy without the pull term.
+        self.reaction_form = compat.form(ufl.derivative(bulk + ip + flat_edges + tension,
+                                                        self.w, v))
+        self.scalar_forms = {
+            "bending": compat.form(hf.bending_energy(kin, p, dx)),
+            "penalty": compat.form(ip + flat_edges),
+            "area": compat.form(kin.area_density * dx),
+            "enclosed": compat.form(hf.enclosed_area_density(x, kin, nu) * ds(charts.OUTER)),
+            "hole_height": compat.form(u[2] / hole_length * ds(charts.INNER)),
+            "total": compat.form(self.energy),
+        }
+        # Cellwise mean curvature for output: ∫_T H dA / ∫_T dA.
+        self.V_dg0 = compat.dg0_space(mesh)
+        q = ufl.TestFunction(self.V_dg0)
+        self._cell_H = compat.form(kin.mean_curvature * kin.area_density * q * dx)
+        self._cell_A = compat.form(kin.area_density * q * dx)
+
+    def _build_bcs(self):
+        mesh = self.mesh
+        ft = self.chart.facet_tags
+        inner = compat.tag_indices(ft, charts.INNER)
+        outer = compat.tag_indices(ft, charts.OUTER)
+        fdim = mesh.topology.dim - 1
+        sub = self.W.sub(0)
+        zero = PETSc.ScalarType(0.0)
+        bcs = []
+        for comp in (0, 1):
+            dofs = fem.locate_dofs_topological(sub.sub(comp), fdim, inner)
+            bcs.append(fem.dirichletbc(zero, dofs, sub.sub(comp)))
+        self.hole_z_dofs = fem.locate_dofs_topological(sub.sub(2), fdim, inner)
+        if self.control == "height":
+            bcs.append(fem.dirichletbc(self.height, self.hole_z_dofs, sub.sub(2)))
+        outer_z = fem.locate_dofs_topological(sub.sub(2), fdim, outer)
+        bcs.append(fem.dirichletbc(zero, outer_z, sub.sub(2)))
+        self.bcs = bcs
+
+    # ------------------------------------------------------------- quantities
+    @property
+    def num_dofs(self) -> int:
+        return self.W.dofmap.index_map.size_global * self.W.dofmap.index_map_bs
+
+    def reaction_force(self) -> float:
+        """Axial force on the hole edge (pN): Σ of ∂Π_int/∂u_z over the hole's z-dofs."""
+        b = fem_petsc.assemble_vector(self.reaction_form)
+        b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+        value = float(np.sum(b.array[self.hole_z_dofs]))
+        b.destroy()
+        return value
+
+    def tip_height(self) -> float:
+        """Mean height of the hole edge (nm)."""
+        return assemble_scalar(self.scalar_forms["hole_height"])
+
+    def record(self) -> dict:
+        """Observables of the current state, with units in the keys."""
+        area = assemble_scalar(self.scalar_forms["area"])
+        enclosed = assemble_scalar(self.scalar_forms["enclosed"])
+        force = self.reaction_force() if self.control == "height" else float(self.force.value)
+        return {
+            "height_nm": self.tip_height(),
+            "force_pN": force,
+            "bending_energy_pNnm": assemble_scalar(self.scalar_forms["bending"]),
+            "penalty_energy_pNnm": assemble_scalar(self.scalar_forms["penalty"]),
+            "tension_work_pNnm": self.sigma_value * (math.pi * self.patch_radius ** 2 - enclosed),
+            "area_error": (area - self.reference_area) / self.reference_area,
+            "outer_radius_nm": math.sqrt(max(enclosed, 0.0) / math.pi),
+        }
+
+    def total_energy(self) -> float:
+        """Π at the current state (pN·nm), including the load potential."""
+        return assemble_scalar(self.scalar_forms["total"])
+
+    # ----------------------------------------------------------- solving
+    def set_load(self, value: float):
+        (self.height if self.control == "height" else self.force).value = value
+
+    def save(self):
+        return self.w.x.array.copy()
+
+    def restore(self, snapshot):
+        self.w.x.array[:] = snapshot
+
+    def predict(self, t_new: float, history):
+        """Secant predictor from the last two converged states (or keep the last)."""
+        if len(history) >= 2:
+            (t0, w0), (t1, w1) = history[-2], history[-1]
+            if t1 != t0:
+                self.w.x.array[:] = w1 + (t_new - t1) / (t1 - t0) * (w1 - w0)
+                return
+        self.w.x.array[:] = history[-1][1]  # Newton's first update then imposes u_z = h.
+
+    def solve_at(self, load: float):
+        self.set_load(load)
+        return self.solver.solve()
+
+    def continuation(self, loading, fem_options) -> Iterator[dict]:
+        """Converged steps from zero load to the target of ``loading`` (see module docstring)."""
+        stop = loading.height_max if self.control == "height" else loading.force_max
+        ctl = StepControl(fem_options.initial_step, fem_options.min_step, fem_options.max_step,
+                          fem_options.max_failures)
+        for step in step_load(self, 0.0, stop, ctl):
+            rec = self.record()
+            rec.update(load=step.load, newton_iterations=step.iterations,
+                       step_size=step.step_size, step=step.index)
+            yield rec
+
+    # ---------------------------------------------------------------- output
+    def write_fields(self, path: Path, step: int | None = None) -> None:
+        """Write the current surface (P2 triangles) with u, λ and cellwise H to ``path`` (.vtu)."""
+        cells = compat.cell_dofs(self.V_u)
+        u = self.w.x.array[self.map_u].reshape(-1, 3)
+        points = self.X0.x.array.reshape(-1, 3) + u
+        lam_p1 = self.w.x.array[self.map_l]
+        lam = np.empty(points.shape[0])
+        p1_cells = compat.cell_dofs(self.V_l)
+        lam[cells[:, :3]] = lam_p1[p1_cells]
+        for node, (a, b) in zip((3, 4, 5), ((1, 2), (0, 2), (0, 1))):
+            lam[cells[:, node]] = 0.5 * (lam_p1[p1_cells[:, a]] + lam_p1[p1_cells[:, b]])
+        cell_dof = compat.cell_dofs(self.V_dg0)[:, 0]
+        cell_h = fem_petsc.assemble_vector(self._cell_H).array[cell_dof]
+        cell_a = fem_petsc.assemble_vector(self._cell_A).array[cell_dof]
+        write_quadratic_surface(path, points, cells,
+                                point_data={"displacement_nm": u, "tension_pN_per_nm": lam},
+                                cell_data={"mean_curvature_per_nm": cell_h / cell_a})

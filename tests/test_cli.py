@@ -1,0 +1,301 @@
+"""The `constrict` command end to end: list, bad input, a tiny axisym run, plot; the driver on stub solvers."""
+from __future__ import annotations
+
+import csv
+import json
+import sys
+import types
+from pathlib import Path
+
+import pytest
+
+from constrict import cli
+from constrict.config import shipped_configs
+from constrict.vtkio import read_vtu_points
+
+TINY_AXISYM = ["--set", 'study.models=["axisym"]', "--set", "axisym.points=20"]
+
+
+def rows(path: Path) -> list[dict]:
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+# ---------------------------------------------------------------------------
+# list / show / usage
+# ---------------------------------------------------------------------------
+def test_list(constrict_cmd):
+    res = constrict_cmd("list")
+    assert res.returncode == 0, res.stderr
+    lines = res.stdout.splitlines()
+    assert lines[0].split() == ["NAME", "KIND", "TITLE"]
+    names = [line.split()[0] for line in lines[1:]]
+    assert names == sorted(shipped_configs())
+    assert all(" tube_pulling " in line for line in lines[1:])
+
+
+def test_list_does_not_import_dolfinx():
+    code = ("import sys; from constrict import cli; rc = cli.main(['list']); "
+            "assert 'dolfinx' not in sys.modules, 'list imported dolfinx'; sys.exit(rc)")
+    import subprocess
+
+    from conftest import _env
+
+    res = subprocess.run([sys.executable, "-c", code], env=_env(), capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+
+
+def test_show_prints_resolved_config(constrict_cmd):
+    res = constrict_cmd("show", "quick", "--set", "membrane.kappa=40")
+    assert res.returncode == 0, res.stderr
+    assert "kappa = 40.0" in res.stdout and "[fem]" in res.stdout
+
+
+@pytest.mark.parametrize("args, message", [
+    (["run", "quick", "--set", "membrane.kappa=-1"], "constrict: error: membrane.kappa = -1.0: must be > 0 (pN·nm)"),
+    (["run", "quick", "--set", "geometry.radius=3"], "constrict: error: geometry.radius: unknown key; allowed:"),
+    (["run", "quick", "--set", "geometry.edge=reservoir"], 'constrict: error: geometry.edge = "reservoir" is axisym only'),
+    (["run", "quick", "--set", "kappa"], "constrict: error: --set kappa: expected SECTION.KEY=VALUE"),
+    (["run", "no_such_config"], "constrict: error: config 'no_such_config': not a file and not a shipped config"),
+    (["run"], "constrict: error: the following arguments are required: CONFIG"),
+    (["frobnicate"], "constrict: error: argument COMMAND: invalid choice"),
+    (["plot", "no_such_dir"], "constrict: error: no_such_dir: not a run directory"),
+])
+def test_bad_input_exits_2_with_one_line(constrict_cmd, tmp_path, args, message):
+    res = constrict_cmd(*args, cwd=tmp_path)
+    assert res.returncode == 2
+    assert res.stdout == ""
+    assert res.stderr.splitlines() == [res.stderr.strip()], res.stderr
+    assert res.stderr.startswith(message), res.stderr
+    assert "Traceback" not in res.stderr
+    assert list(tmp_path.iterdir()) == []  # no runs/ directory
+
+
+def test_bad_config_with_outdir_creates_nothing(constrict_cmd, tmp_path):
+    out = tmp_path / "run"
+    res = constrict_cmd("run", "quick", "--set", "fem.quadrature_degree=1", "--outdir", out, cwd=tmp_path)
+    assert res.returncode == 2
+    assert "fem.quadrature_degree = 1: must be in [2, 12]" in res.stderr
+    assert not out.exists()
+
+
+def test_used_outdir_is_refused(constrict_cmd, tmp_path):
+    out = tmp_path / "used"
+    out.mkdir()
+    (out / "x").write_text("")
+    res = constrict_cmd("run", "quick", "--outdir", out, cwd=tmp_path)
+    assert res.returncode == 2
+    assert "exists and is not an empty directory" in res.stderr
+    assert sorted(p.name for p in out.iterdir()) == ["x"]
+
+
+# ---------------------------------------------------------------------------
+# a tiny real axisymmetric run
+# ---------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def axisym_run(tmp_path_factory, constrict_cmd):
+    pytest.importorskip("solvers.axisym")
+    cwd = tmp_path_factory.mktemp("axisym")
+    res = constrict_cmd("run", "quick", *TINY_AXISYM, "-q", cwd=cwd)
+    assert res.returncode == 0, res.stderr
+    run_dirs = list((cwd / "runs").iterdir())
+    assert len(run_dirs) == 1 and run_dirs[0].name.startswith("quick-")
+    return run_dirs[0], res
+
+
+def test_axisym_run_writes_the_run_directory(axisym_run):
+    run_dir, res = axisym_run
+    assert f"run directory: runs/{run_dir.name}" in res.stdout
+    assert "Traceback" not in res.stderr
+    meta = json.loads((run_dir / "metadata.json").read_text())
+    assert meta["status"] == "ok" and meta["error"] is None
+    assert meta["mpi_size"] == 1 and meta["wall_time_s"] > 0
+    assert set(meta["git"]) == {"commit", "dirty"}
+    assert "dolfinx" in meta["versions"]
+    resolved = (run_dir / "config.toml").read_text()
+    assert 'models = ["axisym"]' in resolved and "points = 20" in resolved and "[fem]" in resolved
+    series = rows(run_dir / "series_axisym.csv")
+    assert len(series) >= 20
+    assert list(series[0])[:2] == ["height_nm", "force_pN"]
+    assert float(series[-1]["height_nm"]) == pytest.approx(10.0)
+    profile = rows(run_dir / "profile_axisym.csv")
+    assert list(profile[0]) == ["s_nm", "r_nm", "z_nm", "psi_rad", "H_per_nm"]
+    assert (run_dir / "run.log").read_text().strip()
+    assert sorted(p.name for p in (run_dir / "figures").glob("*.png")) == [
+        "energies.png", "force_height.png", "profile.png"]
+    summary = json.loads((run_dir / "summary.json").read_text())
+    assert summary["plateau_force_pN"] == pytest.approx(12.566370614359172)
+    assert summary["models"]["axisym"]["final_height_nm"] == pytest.approx(10.0)
+    assert not (run_dir / "series_3d.csv").exists()
+
+
+def test_plot_recreates_figures(axisym_run, constrict_cmd):
+    run_dir, _ = axisym_run
+    for png in (run_dir / "figures").glob("*.png"):
+        png.unlink()
+    (run_dir / "summary.json").unlink()
+    res = constrict_cmd("plot", run_dir)
+    assert res.returncode == 0, res.stderr
+    assert (run_dir / "figures" / "force_height.png").stat().st_size > 1000
+    assert (run_dir / "figures" / "profile.png").exists()
+    assert json.loads((run_dir / "summary.json").read_text())["models"]["axisym"]["points"] >= 20
+
+
+# ---------------------------------------------------------------------------
+# the driver's plumbing on stub solvers (fast; independent of the solvers' numerics)
+# ---------------------------------------------------------------------------
+class _AxisymSolveError(RuntimeError):
+    pass
+
+
+class _ContinuationError(RuntimeError):
+    pass
+
+
+def _stub_state(height: float, force: float):
+    import numpy as np
+
+    s = np.linspace(0.0, 20.0, 11)
+    return types.SimpleNamespace(height=height, force=force, s=s, r=0.2 + s, z=height * (1 - s / 20.0),
+                                 psi=np.zeros_like(s), H=np.zeros_like(s), tension=0.1, area=1256.0,
+                                 outer_radius=20.0, bending_energy=height, tension_work=0.5 * height,
+                                 energy=1.5 * height, neck_radius=float("nan"))
+
+
+def _stub_axisym():
+    mod = types.ModuleType("solvers.axisym")
+    mod.AxisymSolveError = _AxisymSolveError
+    mod.PullingSetup = lambda **kw: types.SimpleNamespace(**kw)
+
+    def trace_force_height(setup, height_max, points=200, tol=1e-8, progress=None):
+        out = []
+        for i in range(points + 1):
+            if progress:
+                progress(i / points)
+            out.append(_stub_state(height_max * i / points, 2.0 * i / points))
+        return out
+
+    def solve_force(setup, force, guess=None, tol=1e-8):
+        if force > 10.0:
+            raise _AxisymSolveError("no equilibrium")
+        return _stub_state(force / 2.0, force)
+
+    mod.trace_force_height = trace_force_height
+    mod.solve_force = solve_force
+    return mod
+
+
+def _stub_pulling3d(fail_after: int | None = None):
+    mod = types.ModuleType("solvers.pulling3d")
+    mod.ContinuationError = _ContinuationError
+
+    class TubePulling3D:
+        def __init__(self, membrane, geometry, fem, control="height"):
+            self.h = 0.0
+
+        def continuation(self, loading, fem):
+            target = loading.height_max if loading.control == "height" else loading.force_max
+            n = 5
+            for i in range(1, n + 1):
+                if fail_after is not None and i > fail_after:
+                    raise _ContinuationError("Newton diverged 6 times")
+                self.h = target * i / n
+                yield {"height_nm": self.h, "force_pN": 2.0 * i, "load": self.h,
+                       "bending_energy_pNnm": 1.0 * i, "tension_work_pNnm": 0.5 * i, "area_error": 1e-9,
+                       "newton_iterations": 3, "step_size": target / n}
+
+        def write_fields(self, path, step):
+            pts = " ".join(f"{x} {y} {self.h}" for x, y in ((1, 0), (0, 2), (3, 4)))
+            Path(path).write_text(
+                '<?xml version="1.0"?><VTKFile type="UnstructuredGrid" version="0.1"><UnstructuredGrid>'
+                '<Piece NumberOfPoints="3" NumberOfCells="0"><Points>'
+                f'<DataArray type="Float64" NumberOfComponents="3" format="ascii">{pts}</DataArray>'
+                "</Points></Piece></UnstructuredGrid></VTKFile>")
+
+    mod.TubePulling3D = TubePulling3D
+    return mod
+
+
+@pytest.fixture
+def stub_solvers(monkeypatch):
+    import solvers
+
+    def install(fail_after=None):
+        for name, mod in (("axisym", _stub_axisym()), ("pulling3d", _stub_pulling3d(fail_after))):
+            monkeypatch.setitem(sys.modules, f"solvers.{name}", mod)
+            monkeypatch.setattr(solvers, name, mod, raising=False)
+
+    return install
+
+
+def test_driver_both_models_on_stubs(stub_solvers, tmp_path, capsys):
+    stub_solvers()
+    out = tmp_path / "run"
+    rc = cli.main(["run", "quick", "--set", "output.every=2", "--set", "axisym.points=10",
+                   "--outdir", str(out), "-q"])
+    captured = capsys.readouterr()
+    assert rc == 0, captured.err
+    assert f"run directory: {out}" in captured.out and "surface.pvd" in captured.out
+    assert len(rows(out / "series_axisym.csv")) == 11
+    series3d = rows(out / "series_3d.csv")
+    assert [r["step"] for r in series3d] == ["1", "2", "3", "4", "5"]
+    assert "load_nm" in series3d[0] and "load" not in series3d[0]
+    # every 2nd step and the last
+    assert sorted(p.name for p in (out / "fields").glob("*.vtu")) == [
+        "surface_00002.vtu", "surface_00004.vtu", "surface_00005.vtu"]
+    pvd = (out / "fields" / "surface.pvd").read_text()
+    assert pvd.count("<DataSet") == 3 and 'file="surface_00005.vtu"' in pvd
+    assert read_vtu_points(out / "fields" / "surface_00005.vtu").shape == (3, 3)
+    assert len(rows(out / "profile_3d.csv")) == 3
+    assert (out / "figures" / "profile.png").exists()
+    summary = json.loads((out / "summary.json").read_text())
+    assert set(summary["models"]) == {"axisym", "3d"}
+    assert summary["models"]["3d"]["final_force_pN"] == 10.0
+
+
+def test_output_every_zero_writes_last_only(stub_solvers, tmp_path, capsys):
+    stub_solvers()
+    out = tmp_path / "run"
+    assert cli.main(["run", "quick", "--set", "output.every=0", "--set", 'study.models=["3d"]',
+                     "--set", "output.figures=false", "--outdir", str(out), "-q"]) == 0
+    assert [p.name for p in (out / "fields").glob("*.vtu")] == ["surface_00005.vtu"]
+    assert not (out / "figures").exists()
+
+
+def test_failed_model_marks_the_run_failed(stub_solvers, tmp_path, capsys):
+    stub_solvers(fail_after=2)
+    out = tmp_path / "run"
+    rc = cli.main(["run", "quick", "--set", "axisym.points=10", "--outdir", str(out), "-q"])
+    err = capsys.readouterr().err
+    assert rc == 1
+    assert err.strip().splitlines()[-1].startswith("constrict: error: run failed: 3d: continuation stopped after 2")
+    assert "Traceback" not in err
+    meta = json.loads((out / "metadata.json").read_text())
+    assert meta["status"] == "failed" and "Newton diverged" in meta["error"]
+    assert len(rows(out / "series_3d.csv")) == 2       # the converged steps are kept
+    assert len(rows(out / "series_axisym.csv")) == 11  # the other model still ran
+    assert (out / "fields" / "surface_00002.vtu").exists()
+    assert (out / "figures" / "force_height.png").exists()
+    assert "Traceback" in (out / "run.log").read_text()  # the traceback goes to run.log
+
+
+def test_force_control_axisym_stops_at_runaway(stub_solvers, tmp_path, capsys):
+    stub_solvers()
+    out = tmp_path / "run"
+    rc = cli.main(["run", "quick", "--set", 'study.models=["axisym"]', "--set", "loading.control=force",
+                   "--set", "loading.force_max=12", "--set", "axisym.points=12", "--outdir", str(out), "-q"])
+    assert rc == 1
+    assert "no equilibrium at force 11 pN" in json.loads((out / "metadata.json").read_text())["error"]
+    assert len(rows(out / "series_axisym.csv")) == 10
+    assert (out / "profile_axisym.csv").exists()
+
+
+# ---------------------------------------------------------------------------
+# every shipped config runs (slow)
+# ---------------------------------------------------------------------------
+@pytest.mark.slow
+@pytest.mark.parametrize("name", sorted(shipped_configs()))
+def test_shipped_config_runs(name, constrict_cmd, tmp_path):
+    res = constrict_cmd("run", name, "-q", "--outdir", tmp_path / "run", cwd=tmp_path, timeout=3600)
+    assert res.returncode == 0, res.stderr
+    assert json.loads((tmp_path / "run" / "metadata.json").read_text())["status"] == "ok"

@@ -1,0 +1,164 @@
+"""Config loading and validation: shipped configs load, each class of bad input names its key and range."""
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+
+import pytest
+
+from constrict import config as C
+from constrict.config import ConfigError, load_config
+
+SHIPPED = sorted(C.shipped_configs())
+
+
+def test_configs_are_shipped():
+    assert {"quick", "tube_pulling_study", "tube_pulling_long", "tube_pulling_kappa40"} <= set(SHIPPED)
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_shipped_config_loads_and_validates(name):
+    cfg = load_config(name)
+    assert cfg.name == name
+    assert cfg.study.kind in C.STUDY_KINDS
+    assert cfg.study.title
+    # the resolved config written to a run directory reads back to the same config
+    again = C.config_from_dict(tomllib.loads(C.dump_toml(cfg, header="x")), name=name)
+    assert again == cfg
+
+
+def test_quick_is_the_study_case_on_a_coarse_mesh():
+    cfg = load_config("quick")
+    assert (cfg.membrane.kappa, cfg.membrane.sigma) == (20.0, 0.1)
+    assert (cfg.geometry.patch_radius, cfg.geometry.hole_radius) == (20.0, 0.2)
+    assert cfg.loading.height_max == 10.0
+    assert cfg.study.models == ("axisym", "3d")
+    assert (cfg.fem.mesh_size, cfg.fem.hole_mesh_size) == (2.0, 0.1)
+
+
+def test_defaults_fill_missing_sections(tmp_path):
+    path = tmp_path / "minimal.toml"
+    path.write_text('[study]\nkind = "tube_pulling"\n')
+    cfg = load_config(path)
+    assert cfg == dataclasses.replace(C.TubePullingConfig(), name="minimal")
+    assert isinstance(cfg.membrane.kappa, float) and cfg.membrane.kappa == 20.0
+    assert cfg.axisym.points == 200 and cfg.fem.quadrature_degree == 6
+    assert cfg.output.every == 1 and cfg.output.fields is True
+
+
+def test_config_is_frozen():
+    cfg = load_config("quick")
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        cfg.membrane.kappa = 1.0
+
+
+def _error(overrides, name="quick") -> str:
+    with pytest.raises(ConfigError) as info:
+        load_config(name, overrides)
+    message = str(info.value)
+    assert "\n" not in message
+    return message
+
+
+@pytest.mark.parametrize("override, expected", [
+    # unknown key / section
+    ("geometry.radius=3", "geometry.radius: unknown key; allowed: patch_radius, hole_radius, edge"),
+    ("meshing.size=3", "meshing: unknown section; allowed: study, membrane, geometry"),
+    # wrong type
+    ("membrane.kappa=\"abc\"", 'membrane.kappa = "abc": must be a number > 0 (pN·nm)'),
+    ("membrane.kappa=abc", 'membrane.kappa = "abc": must be a number > 0 (pN·nm)'),
+    ("membrane.kappa=true", "membrane.kappa = true: must be a number"),
+    ("axisym.points=2.5", "axisym.points = 2.5: must be an integer >= 2"),
+    ("output.fields=1", "output.fields = 1: must be true or false"),
+    # non-positive moduli, out of range
+    ("membrane.kappa=-1.0", "membrane.kappa = -1.0: must be > 0 (pN·nm)"),
+    ("membrane.kappa=0", "membrane.kappa = 0.0: must be > 0 (pN·nm)"),
+    ("membrane.sigma=-0.1", "membrane.sigma = -0.1: must be > 0 (pN/nm)"),
+    ("geometry.hole_radius=0", "geometry.hole_radius = 0.0: must be > 0 (nm)"),
+    ("fem.shear_modulus=-1e-3", "fem.shear_modulus = -0.001: must be >= 0 (pN/nm)"),
+    ("axisym.tol=0.1", "axisym.tol = 0.1: must be in (0, 0.01]"),
+    ("fem.quadrature_degree=13", "fem.quadrature_degree = 13: must be in [2, 12]"),
+    ("axisym.points=1", "axisym.points = 1: must be >= 2"),
+    ("output.every=-1", "output.every = -1: must be >= 0"),
+    ("membrane.kappa=nan", "membrane.kappa = nan: must be finite"),
+    # cross-field rules
+    ("geometry.hole_radius=30", "geometry.hole_radius = 30 must be < geometry.patch_radius = 20 (nm)"),
+    ("fem.hole_mesh_size=3", "fem.hole_mesh_size = 3 must be <= fem.mesh_size = 2 (nm)"),
+    ("fem.min_step=1", "fem.min_step = 1 must be < fem.initial_step = 0.5"),
+    ("fem.max_step=0.1", "fem.max_step = 0.1 must be >= fem.initial_step = 0.5"),
+    # choices
+    ('geometry.edge="free"', 'geometry.edge = "free": must be one of "traction", "reservoir"'),
+    ("loading.control=pressure", 'loading.control = "pressure": must be one of "height", "force"'),
+    ('study.kind="sphere"', 'study.kind = "sphere": must be one of "tube_pulling"'),
+    ('study.models=["2d"]', 'study.models = ["2d"]: must be a non-empty list of distinct items out of ["axisym", "3d"]'),
+    ("study.models=[]", "study.models = []: must be a non-empty list"),
+    ('study.models=["axisym", "axisym"]', "must be a non-empty list of distinct items"),
+    # reservoir edge is axisym only
+    ("geometry.edge=reservoir", 'geometry.edge = "reservoir" is axisym only: remove "3d" from study.models'),
+])
+def test_bad_value_names_key_and_range(override, expected):
+    assert expected in _error([override])
+
+
+@pytest.mark.parametrize("override", ["kappa=3", "membrane.kappa", "a.b.c=1", ".kappa=1", "membrane.kappa="])
+def test_bad_set_syntax(override):
+    message = _error([override])
+    assert message.startswith(f"--set {override}:")
+
+
+def test_bad_file_syntax(tmp_path):
+    path = tmp_path / "broken.toml"
+    path.write_text("[membrane\nkappa = 1\n")
+    with pytest.raises(ConfigError, match="broken.toml: invalid TOML"):
+        load_config(path)
+
+
+def test_section_not_a_table(tmp_path):
+    path = tmp_path / "flat.toml"
+    path.write_text("membrane = 20.0\n")
+    with pytest.raises(ConfigError, match=r"^membrane = 20.0: must be a table \(\[membrane\]\)$"):
+        load_config(path)
+
+
+def test_unknown_config_name():
+    with pytest.raises(ConfigError, match="not a file and not a shipped config .*quick"):
+        load_config("no_such_config")
+
+
+def test_unknown_key_in_file(tmp_path):
+    path = tmp_path / "bad.toml"
+    path.write_text("[membrane]\nkapa = 20.0\n")
+    with pytest.raises(ConfigError, match=r"^membrane\.kapa: unknown key; allowed: kappa, kappa_gauss, "
+                                          r"spontaneous_curvature, sigma$"):
+        load_config(path)
+
+
+def test_overrides_parse_as_toml():
+    cfg = load_config("quick", ["membrane.kappa=40", 'study.models=["axisym"]', "geometry.edge=reservoir",
+                                "output.fields=false", "axisym.points=20", "membrane.kappa_gauss=-1.5e1"])
+    assert cfg.membrane.kappa == 40.0 and isinstance(cfg.membrane.kappa, float)
+    assert cfg.study.models == ("axisym",)
+    assert cfg.geometry.edge == "reservoir"
+    assert cfg.output.fields is False
+    assert cfg.axisym.points == 20
+    assert cfg.membrane.kappa_gauss == -15.0
+
+
+def test_later_override_wins_and_file_untouched():
+    cfg = load_config("quick", ["membrane.kappa=40", "membrane.kappa=50"])
+    assert cfg.membrane.kappa == 50.0
+    assert load_config("quick").membrane.kappa == 20.0
+
+
+def test_every_field_is_declared():
+    rows = C.describe_schema()
+    keys = [r[0] for r in rows]
+    assert "membrane.kappa" in keys and "fem.newton_max_it" in keys and "output.figures" in keys
+    for key, type_name, units, allowed, doc in rows:
+        assert type_name and doc, key
+
+
+def test_list_configs():
+    rows = C.list_configs()
+    assert [r[0] for r in rows] == SHIPPED
+    assert all(kind == "tube_pulling" for _, kind, _ in rows)
