@@ -70,14 +70,16 @@ def dolfinx_space(mesh, element):
     return dolfinx.fem.functionspace(mesh, element)
 
 
-def form(expression, quadrature_degree: int | None = None, optimize: bool = True):
-    """Compile a UFL form.
+def form(expression, optimize: bool = True):
+    """Compile a UFL form (quadrature degrees are set on the measures by the caller).
 
-    ``quadrature_degree`` is passed to the measures by the caller; here only
-    the C compiler flags are chosen: ``-O2`` (``optimize``) or ``-O0`` (for
-    forms assembled once, whose kernel compile time dominates).
+    C flags: ``-O0`` when not ``optimize`` (forms assembled a few times, where
+    compile time dominates); otherwise ``$CONSTRICT_JIT_CFLAGS`` (default
+    ``-O1``: see benchmarks/README.md for compile time against kernel speed).
     """
-    cflags = ["-O2"] if optimize else ["-O0"]
+    import os
+
+    cflags = os.environ.get("CONSTRICT_JIT_CFLAGS", "-O1").split() if optimize else ["-O0"]
     if LEGACY:
         return dolfinx.fem.form(expression, jit_params={"cffi_extra_compile_args": cflags})
     return dolfinx.fem.form(expression, jit_options={"cffi_extra_compile_args": cflags})

@@ -231,8 +231,8 @@ class FemSection:
                             doc="smallest step before giving up; < initial_step")
     max_step: float = param(2.0, type=float, units="nm or pN", gt=0.0, doc="largest step; >= initial_step")
     max_failures: int = param(6, type=int, ge=1, doc="consecutive failed steps before giving up")
-    newton_rtol: float = param(1e-9, type=float, gt=0.0, doc="Newton relative residual tolerance")
-    newton_atol: float = param(1e-9, type=float, gt=0.0, doc="Newton absolute residual tolerance")
+    newton_rtol: float = param(1e-10, type=float, gt=0.0, doc="Newton relative residual tolerance")
+    newton_atol: float = param(1e-8, type=float, gt=0.0, doc="Newton absolute residual tolerance")
     newton_max_it: int = param(25, type=int, ge=1, doc="Newton iterations per step")
 
 

@@ -21,7 +21,7 @@ cd "$(dirname "${BASH_SOURCE[0]}")/.."
 VENV=${VENV:-.venv}
 EXTRAS=${SETUP_EXTRAS:-test}
 PYTHON=/usr/bin/python3
-PKGS=(python3-dolfinx-real python3-gmsh python3-petsc4py-real python3-slepc4py-real
+PKGS=(python3-dolfinx-real python3-gmsh python3-petsc4py-real python3-slepc4py-real libopenblas0-pthread
       python3-scipy python3-matplotlib python3-venv make)
 
 note() { echo "setup: $*" >&2; }

@@ -39,8 +39,10 @@ class NewtonResult:
         return names.get(self.reason, str(self.reason))
 
 
-def default_options(rtol=1e-9, atol=1e-9, max_it=25, linesearch="bt") -> dict:
-    """SNES/KSP options: Newton with backtracking line search, MUMPS LU.
+def default_options(rtol=1e-10, atol=1e-8, max_it=25, linesearch="basic") -> dict:
+    """SNES/KSP options: full Newton steps (failures are handled by cutting the load
+    step), MUMPS LU. Converged when ‖F‖ < atol or ‖F‖ < rtol‖F₀‖; the residual rows
+    are nodal forces (pN) and area errors (nm²).
 
     MUMPS needs extra workspace (ICNTL(14)) on the indefinite (u, λ) saddle-point
     system (model.md §5: INFOG(1) = −9 otherwise).
@@ -122,6 +124,22 @@ class NewtonSolver:
         log.debug("%s: %s after %d iterations, |F| = %.3e", self.prefix, result.reason_name,
                   result.iterations, result.residual_norm)
         return result
+
+    def single_step(self) -> None:
+        """One Newton update from the current ``w`` (imposes the Dirichlet values).
+
+        Used as the first predictor of a continuation: from a state violating new
+        Dirichlet data this is the linearised (tangent) response, after which the
+        residual measures the physics, not the jump of the boundary values.
+        """
+        rtol, atol, stol, max_it = self.snes.getTolerances()
+        self.snes.setTolerances(max_it=1)
+        try:
+            compat.petsc_vec(self.w).copy(self._x)
+            self.snes.solve(None, self._x)
+            self._sync(self._x)
+        finally:
+            self.snes.setTolerances(rtol=rtol, atol=atol, stol=stol, max_it=max_it)
 
     def residual_norm(self) -> float:
         """‖F(w)‖ at the current ``w`` (with the Dirichlet rows), for checks."""

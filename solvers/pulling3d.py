@@ -79,6 +79,9 @@ class TubePulling3D:
 
         self.X0 = fem.Function(self.V_u)
         self.X0.interpolate(surfaces.flat_patch())
+        # Shear stabilisation is measured from the last converged state (updated reference).
+        self.X_shear = fem.Function(self.V_u)
+        self.X_shear.x.array[:] = self.X0.x.array
         self.w = fem.Function(self.W)
         self.w.x.array[self.map_l] = self.sigma_value  # flat state: λ = σ exactly
 
@@ -96,7 +99,10 @@ class TubePulling3D:
                                fem_options.newton_max_it)
         self.solver = NewtonSolver(self.residual_form, self.jacobian_form, self.w, self.bcs,
                                    prefix=f"pull3d_{id(self)}_", options=opts)
-        self.reference_area = math.pi * (self.patch_radius ** 2 - self.hole_radius ** 2)
+        # Reference values of the discrete (polygonal) chart, so that the flat state
+        # has exactly zero area error and zero tension work.
+        self.reference_area = assemble_scalar(self.scalar_forms["area"])
+        self.reference_enclosed = assemble_scalar(self.scalar_forms["enclosed"])
         log.info("3D tube pulling: %d cells, %d dofs", mesh.topology.index_map(2).size_global,
                  self.num_dofs)
 
@@ -117,13 +123,17 @@ class TubePulling3D:
         h_edge = 0.5 * (h_cell("+") + h_cell("-"))
         e_z = ufl.as_vector([0.0, 0.0, 1.0])
 
-        bulk = hf.surface_energy(kin, ref, lam, p, dx)
+        bulk = hf.surface_energy(kin, ref, lam, p, dx, shear_ref=hf.kinematics(self.X_shear))
         ip = hf.interior_penalty_terms(hf.restricted(kin, "+"), hf.restricted(kin, "-"),
                                        nu("+"), nu("-"), p, h_edge) * dS
         flat_edges = hf.rotation_condition_terms(kin, nu, e_z, p, h_cell) * (
             ds(charts.INNER) + ds(charts.OUTER))
         tension = -self.sigma * hf.enclosed_area_density(x, kin, nu) * ds(charts.OUTER)
-        hole_length = 2 * math.pi * self.hole_radius
+        # The chart's hole edge is a polygon: use its own length, not 2π r_h.
+        # (a Constant, so the compiled kernels do not depend on the mesh).
+        hole_length = fem.Constant(mesh, PETSc.ScalarType(1.0))
+        hole_length.value = assemble_scalar(compat.form(
+            fem.Constant(mesh, PETSc.ScalarType(1.0)) * ds(charts.INNER)))
         pull = -(self.force / hole_length) * u[2] * ds(charts.INNER)
         self.energy = bulk + ip + flat_edges + tension + pull
 
@@ -195,7 +205,7 @@ class TubePulling3D:
             "force_pN": force,
             "bending_energy_pNnm": assemble_scalar(self.scalar_forms["bending"]),
             "penalty_energy_pNnm": assemble_scalar(self.scalar_forms["penalty"]),
-            "tension_work_pNnm": self.sigma_value * (math.pi * self.patch_radius ** 2 - enclosed),
+            "tension_work_pNnm": self.sigma_value * (self.reference_enclosed - enclosed),
             "area_error": (area - self.reference_area) / self.reference_area,
             "outer_radius_nm": math.sqrt(max(enclosed, 0.0) / math.pi),
         }
@@ -215,13 +225,16 @@ class TubePulling3D:
         self.w.x.array[:] = snapshot
 
     def predict(self, t_new: float, history):
-        """Secant predictor from the last two converged states (or keep the last)."""
-        if len(history) >= 2:
-            (t0, w0), (t1, w1) = history[-2], history[-1]
-            if t1 != t0:
-                self.w.x.array[:] = w1 + (t_new - t1) / (t1 - t0) * (w1 - w0)
-                return
-        self.w.x.array[:] = history[-1][1]  # Newton's first update then imposes u_z = h.
+        """Tangent (Euler) predictor: one Newton update from the last converged state at
+        the new load. (A secant predictor was measured to give 10⁴× larger initial
+        residuals here and Newton divergence: the in-plane fluid modes are soft.)"""
+        self.w.x.array[:] = history[-1][1]
+        self.set_load(t_new)
+        self.solver.single_step()
+
+    def accept(self):
+        """Mark the current state converged: it becomes the shear-stabilisation reference."""
+        self.X_shear.x.array[:] = self.X0.x.array + self.w.x.array[self.map_u]
 
     def solve_at(self, load: float):
         self.set_load(load)
@@ -233,6 +246,7 @@ class TubePulling3D:
         ctl = StepControl(fem_options.initial_step, fem_options.min_step, fem_options.max_step,
                           fem_options.max_failures)
         for step in step_load(self, 0.0, stop, ctl):
+            self.accept()
             rec = self.record()
             rec.update(load=step.load, newton_iterations=step.iterations,
                        step_size=step.step_size, step=step.index)

@@ -96,11 +96,19 @@ def shear_density(kin: Kinematics, ref: Kinematics, p: HelfrichParameters):
     return 0.5 * p.shear * (I1 / J - 2.0)
 
 
-def surface_energy(kin: Kinematics, ref: Kinematics, tension, p: HelfrichParameters, dx):
-    """Bulk part of Π: bending + area multiplier + shear stabilisation (per chart area)."""
+def surface_energy(kin: Kinematics, ref: Kinematics, tension, p: HelfrichParameters, dx,
+                   shear_ref: Kinematics | None = None):
+    """Bulk part of Π: bending + area multiplier + shear stabilisation (per chart area).
+
+    ``shear_ref`` is the configuration the shear term is measured from: the
+    reference ``ref`` (Sauer's A-s, default) or, e.g., the last converged state
+    (an updated reference, so the stabilisation resists only the shear of the
+    current load step and does not accumulate over a large in-plane flow).
+    """
+    shear_ref = ref if shear_ref is None else shear_ref
     return (helfrich_density(kin, p) * kin.area_density
             + tension * (kin.area_density - ref.area_density)
-            + shear_density(kin, ref, p) * ref.area_density) * dx
+            + shear_density(kin, shear_ref, p) * shear_ref.area_density) * dx
 
 
 def bending_energy(kin: Kinematics, p: HelfrichParameters, dx):
@@ -113,15 +121,21 @@ def _chart_tangent(nu):
     return ufl.as_vector([-nu[1], nu[0]])
 
 
-def _edge_frame(kin: Kinematics, nu):
-    """Current edge tangent t = (∂X/∂ξ)τ, its length |t| and the outward unit conormal m."""
+def _edge_tangent(kin: Kinematics, nu):
+    """Current edge tangent t = (∂X/∂ξ)τ (per unit chart length) and its length |t|."""
     t = kin.grad_x * _chart_tangent(nu)
-    t_len = ufl.sqrt(ufl.dot(t, t))
-    t_hat = t / t_len
+    return t, ufl.sqrt(ufl.dot(t, t))
+
+
+def _conormal_projection(normal, kin: Kinematics, nu, t, t_len):
+    """n̂·m for a unit vector n̂ ⟂ t, m the outward unit conormal of the side of ``kin``.
+
+    m = g⊥/|g⊥| with g = (∂X/∂ξ)ν and g⊥ its part normal to the edge; since
+    n̂·t = 0, n̂·m = n̂·g / |g × t̂| (no explicit projection needed).
+    """
     g = kin.grad_x * nu
-    m = g - ufl.dot(g, t_hat) * t_hat
-    m = m / ufl.sqrt(ufl.dot(m, m))
-    return t, t_len, m
+    g_perp = ufl.cross(g, t) / t_len
+    return ufl.dot(normal, g) / ufl.sqrt(ufl.dot(g_perp, g_perp))
 
 
 def _normal_moment(kin: Kinematics, p: HelfrichParameters, nu):
@@ -143,27 +157,26 @@ def interior_penalty_terms(kin_plus: Kinematics, kin_minus: Kinematics, nu_plus,
     kin_plus/kin_minus: kinematics restricted to the two sides; nu_±: chart
     facet normals (outward of each side); h_edge: edge-averaged element size (nm).
     """
-    _, t_len, m_p = _edge_frame(kin_plus, nu_plus)
-    _, _, m_m = _edge_frame(kin_minus, nu_minus)
-    theta = -0.5 * (ufl.dot(kin_minus.normal, m_p) + ufl.dot(kin_plus.normal, m_m))
+    t, t_len = _edge_tangent(kin_plus, nu_plus)
+    theta = -0.5 * (_conormal_projection(kin_minus.normal, kin_plus, nu_plus, t, t_len)
+                    + _conormal_projection(kin_plus.normal, kin_minus, nu_minus, t, t_len))
     moment = 0.5 * (_normal_moment(kin_plus, p, nu_plus) + _normal_moment(kin_minus, p, nu_minus))
     return (-moment * theta + 0.5 * p.alpha * p.kappa / h_edge * theta ** 2) * t_len
 
 
 def rotation_condition_terms(kin: Kinematics, nu, target_normal, p: HelfrichParameters, h_edge):
     """Integrand (per chart edge length) holding the normal at ``target_normal`` on a boundary edge."""
-    _, t_len, m = _edge_frame(kin, nu)
-    theta = -ufl.dot(target_normal, m)
+    t, t_len = _edge_tangent(kin, nu)
+    theta = -_conormal_projection(target_normal, kin, nu, t, t_len)
     return (-_normal_moment(kin, p, nu) * theta + 0.5 * p.alpha * p.kappa / h_edge * theta ** 2) * t_len
 
 
 def enclosed_area_density(x, kin: Kinematics, nu):
     """½(X dY − Y dX) per chart edge length: ∮ gives the area enclosed by the edge's projection on z = 0."""
-    t = kin.grad_x * _chart_tangent(nu)
+    t, _ = _edge_tangent(kin, nu)
     return 0.5 * (x[0] * t[1] - x[1] * t[0])
 
 
 def edge_length_density(kin: Kinematics, nu):
     """|∂X/∂τ|: current edge length per chart edge length."""
-    t = kin.grad_x * _chart_tangent(nu)
-    return ufl.sqrt(ufl.dot(t, t))
+    return _edge_tangent(kin, nu)[1]
