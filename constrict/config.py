@@ -32,6 +32,7 @@ __all__ = [
     "STUDY_KINDS",
     "StudyKind",
     "TubePullingConfig",
+    "NeckConstrictionConfig",
     "load_config",
     "resolve_config_path",
     "shipped_configs",
@@ -276,6 +277,120 @@ class TubePullingConfig:
             raise ConfigError(f"fem.max_step = {f.max_step:g} must be >= fem.initial_step = {f.initial_step:g}")
 
 
+# ---------------------------------------------------------------------------
+# The neck-constriction schema (axisymmetric collar constriction, issue #3)
+# ---------------------------------------------------------------------------
+NECK_CASES = ("cap", "tube", "base", "tubule_cap", "tubule_tube", "tubule_base")
+
+
+@dataclass(frozen=True)
+class NeckStudySection:
+    """What is run: which constriction cases (one curve each)."""
+
+    kind: str = param("neck_constriction", type=str, choices=("neck_constriction",),
+                      doc="study kind; selects the schema and the driver module")
+    title: str = param("Axisymmetric neck constriction", type=str, doc="free text, shown by `constrict list`")
+    cases: tuple = param(["cap", "tube", "base"], type=list, choices=NECK_CASES,
+                         doc="cases: cap, tube, base (local shapes) and tubule_cap/tube/base (whole tubule)")
+
+
+@dataclass(frozen=True)
+class NeckMembraneSection:
+    """Helfrich parameters, standard convention (κ/2)(2H)²: the study's κ = 320 is 160 here (model.md §1)."""
+
+    kappa: float = param(160.0, type=float, units="pN·nm", gt=0.0, doc="bending modulus κ, standard convention")
+    sigma: float = param(0.2, type=float, units="pN/nm", gt=0.0, doc="boundary tension σ")
+
+
+@dataclass(frozen=True)
+class NeckGeometrySection:
+    """Reference shapes of the cases (model.md §2, axisym 1-4)."""
+
+    radius: float = param(20.0, type=float, units="nm", gt=0.0, doc="cap (hemisphere) and tube radius R")
+    tube_length: float = param(100.0, type=float, units="nm", gt=0.0, doc="tube length between clamped ends")
+    tube_tension: str = param("reservoir", type=str, choices=("reservoir", "area"),
+                              doc='tube: "reservoir" (λ = σ at the ends, area free) or "area" (area fixed, λ free)')
+    base_height: float = param(80.0, type=float, units="nm", gt=0.0, doc="base: height of the tube end")
+    outer_radius: float = param(60.0, type=float, units="nm", gt=0.0,
+                                doc="base and tubule: radius of the flat edge")
+    tubule_height: float = param(100.0, type=float, units="nm", gt=0.0, doc="whole tubule: height of the tip")
+    tubule_height_mode: str = param("fixed", type=str, choices=("fixed", "free"),
+                                    doc='whole tubule: tip height "fixed" (force unknown) or "free" (force kept)')
+    hole_radius: float = param(0.2, type=float, units="nm", gt=0.0,
+                               doc="tubule tip hole and cap pole hole radius; < radius")
+
+
+@dataclass(frozen=True)
+class CollarSection:
+    """The collar: a tanh strip of pressure (study SI, f_pinch) and where each case puts it."""
+
+    height: float = param(1.0, type=float, units="nm", gt=0.0, doc="strip height h (line load = pressure × h)")
+    edge_width: float = param(0.25, type=float, units="nm", gt=0.0, doc="tanh edge width w")
+    direction: str = param("radial", type=str, choices=("radial", "normal"),
+                           doc='"radial" (the study\'s code) or "normal" (follower pressure)')
+    cap_position: float = param(0.0, type=float, units="nm", ge=0.0,
+                                doc="cap: arc length of the collar centre from the rim (0 = on the rim)")
+    tube_position: float = param(50.0, type=float, units="nm", gt=0.0, doc="tube: height of the collar centre")
+    base_position: float = param(12.5, type=float, units="nm", gt=0.0, doc="base: height of the collar centre")
+    tubule_cap_position: float = param(90.0, type=float, units="nm", gt=0.0,
+                                       doc="tubule_cap: height of the collar centre")
+    tubule_tube_position: float = param(50.0, type=float, units="nm", gt=0.0,
+                                        doc="tubule_tube: height of the collar centre")
+    tubule_base_position: float = param(12.5, type=float, units="nm", gt=0.0,
+                                        doc="tubule_base: height of the collar centre")
+
+
+@dataclass(frozen=True)
+class NeckContinuationSection:
+    """Pseudo-arclength continuation in (collar radius, line load)."""
+
+    radius_min: float = param(5.0, type=float, units="nm", gt=0.0, doc="stop when the collar radius reaches this")
+    load_max: float = param(100.0, type=float, units="pN/nm", gt=0.0, doc="stop when |line load| reaches this")
+    points: int = param(100, type=int, ge=10, doc="about this many points per curve")
+    tol: float = param(1e-6, type=float, gt=0.0, le=1e-3, doc="solve_bvp tolerance")
+
+
+@dataclass(frozen=True)
+class NeckOutputSection:
+    """What goes into the run directory besides series_<case>.csv."""
+
+    profile_every: int = param(10, type=int, ge=0,
+                               doc="profiles (CSV + VTK surface) every N points; limit points and the last always; 0 = those only")
+    fields: bool = param(True, type=bool, doc="write the revolved surfaces (fields/*.vtu + .pvd)")
+    figures: bool = param(True, type=bool, doc="draw figures/*.png at the end of the run")
+
+
+@dataclass(frozen=True)
+class NeckConstrictionConfig:
+    """Axisymmetric collar constriction of cap, tube, base and whole tubule (model.md §2, axisym 1-4)."""
+
+    study: NeckStudySection = field(default_factory=NeckStudySection)
+    membrane: NeckMembraneSection = field(default_factory=NeckMembraneSection)
+    geometry: NeckGeometrySection = field(default_factory=NeckGeometrySection)
+    collar: CollarSection = field(default_factory=CollarSection)
+    continuation: NeckContinuationSection = field(default_factory=NeckContinuationSection)
+    output: NeckOutputSection = field(default_factory=NeckOutputSection)
+    name: str = field(default="config", compare=False)
+
+    def check(self) -> None:
+        """Cross-field rules, each a one-line :class:`ConfigError`."""
+        g, c, k = self.geometry, self.collar, self.continuation
+        if g.hole_radius >= g.radius:
+            raise ConfigError(f"geometry.hole_radius = {g.hole_radius:g} must be < geometry.radius = {g.radius:g} (nm)")
+        if g.outer_radius <= g.radius:
+            raise ConfigError(f"geometry.outer_radius = {g.outer_radius:g} must be > geometry.radius = {g.radius:g} (nm)")
+        if k.radius_min >= g.radius:
+            raise ConfigError(f"continuation.radius_min = {k.radius_min:g} must be < geometry.radius = {g.radius:g} (nm)")
+        for key, top, name in (("tube_position", g.tube_length, "geometry.tube_length"),
+                               ("base_position", g.base_height, "geometry.base_height"),
+                               ("tubule_cap_position", g.tubule_height, "geometry.tubule_height"),
+                               ("tubule_tube_position", g.tubule_height, "geometry.tubule_height"),
+                               ("tubule_base_position", g.tubule_height, "geometry.tubule_height")):
+            value = getattr(c, key)
+            if value >= top:
+                raise ConfigError(f"collar.{key} = {value:g} must be < {name} = {top:g} (nm)")
+
+
 @dataclass(frozen=True)
 class StudyKind:
     """A registered study kind: its config schema and the module holding ``run(cfg, run)``."""
@@ -287,6 +402,7 @@ class StudyKind:
 #: ``study.kind`` → schema and driver module.
 STUDY_KINDS: dict[str, StudyKind] = {
     "tube_pulling": StudyKind(schema=TubePullingConfig, driver="studies.tube_pulling"),
+    "neck_constriction": StudyKind(schema=NeckConstrictionConfig, driver="studies.neck_constriction"),
 }
 
 

@@ -31,7 +31,9 @@ def test_list(constrict_cmd):
     assert lines[0].split() == ["NAME", "KIND", "TITLE"]
     names = [line.split()[0] for line in lines[1:]]
     assert names == sorted(shipped_configs())
-    assert all(" tube_pulling " in line for line in lines[1:])
+    from constrict.config import STUDY_KINDS
+
+    assert all(any(f" {kind} " in line for kind in STUDY_KINDS) for line in lines[1:])
 
 
 def test_list_does_not_import_dolfinx():

@@ -161,4 +161,4 @@ def test_every_field_is_declared():
 def test_list_configs():
     rows = C.list_configs()
     assert [r[0] for r in rows] == SHIPPED
-    assert all(kind == "tube_pulling" for _, kind, _ in rows)
+    assert all(kind in C.STUDY_KINDS for _, kind, _ in rows)

@@ -1,0 +1,324 @@
+"""Driver of the neck-constriction study: a collar constricting cap, tube, base or whole tubule (issue #3).
+
+``run(cfg, run)`` traces, for each case of ``cfg.study.cases``, the
+constriction curve (collar radius, line load) from the unpinched shape by
+pseudo-arclength continuation (:func:`solvers.axisym_neck.trace_constriction`),
+passing folds; ``plot(run_dir, cfg)`` draws the figures from the CSVs.
+
+Cases (model.md §2, axisym 1-4; the study's SI "Boundary conditions"):
+``cap`` hemisphere, ``tube`` clamped cylinder, ``base`` tube–flat junction,
+``tubule_cap``/``tubule_tube``/``tubule_base`` the whole tubule pulled from a
+flat patch with the collar at its cap, tube or base.
+
+Outputs per case: ``series_<case>.csv`` (one row per point: radius, load,
+stiffness, energies, force, stability under force control),
+``profiles/<case>_<point>.csv`` (s, r, z, ψ, H, local tension λ, collar
+density) every ``output.profile_every`` points, at the limit points and at the
+last point; ``fields/<case>.pvd`` (the revolved surfaces, ParaView);
+``summary.json`` (limit points: radius, load, energy; timings); figures.
+"""
+from __future__ import annotations
+
+import json
+import logging
+import math
+import time
+from pathlib import Path
+
+logger = logging.getLogger(__name__)
+
+__all__ = ["run", "plot", "setup_for", "CASE_LABELS"]
+
+CASE_LABELS = {"cap": "cap", "tube": "tube", "base": "base", "tubule_cap": "tubule: cap",
+               "tubule_tube": "tubule: tube", "tubule_base": "tubule: base"}
+CASE_COLORS = {"cap": "C0", "tube": "C2", "base": "C3", "tubule_cap": "C0", "tubule_tube": "C2",
+               "tubule_base": "C3"}
+REVOLVE_SEGMENTS = 48          # azimuthal cells of the revolved surface
+
+
+class CaseFailed(RuntimeError):
+    """One or more cases failed; the message lists them."""
+
+
+def setup_for(cfg, case: str):
+    """The :class:`solvers.axisym_neck.NeckSetup` of one case of the config."""
+    from solvers.axisym_neck import Collar, NeckSetup
+
+    m, g, c = cfg.membrane, cfg.geometry, cfg.collar
+
+    def collar(position, measure="height"):
+        return Collar(height=c.height, position=position, measure=measure, edge_width=c.edge_width,
+                      direction=c.direction)
+
+    common = dict(kappa=m.kappa, sigma=m.sigma, radius=g.radius, hole_radius=g.hole_radius)
+    if case == "cap":
+        return NeckSetup(case="cap", tension="area", collar=collar(c.cap_position, "arclength"), **common)
+    if case == "tube":
+        return NeckSetup(case="tube", length=g.tube_length, tension=g.tube_tension,
+                         collar=collar(c.tube_position), **common)
+    if case == "base":
+        return NeckSetup(case="base", length=g.base_height, outer_radius=g.outer_radius,
+                         collar=collar(c.base_position), **common)
+    position = getattr(c, f"{case}_position")
+    return NeckSetup(case="tubule", length=g.tubule_height, outer_radius=g.outer_radius,
+                     height=g.tubule_height_mode, collar=collar(position), **common)
+
+
+def _row(i, state, curve, stiffness) -> dict:
+    return {
+        "point": i,
+        "collar_radius_nm": state.collar_radius,
+        "neck_radius_nm": state.neck_radius,
+        "constriction_nm": curve.reference.collar_radius - state.collar_radius,
+        "pressure_pN_per_nm2": state.pressure,
+        "line_load_pN_per_nm": state.line_load,
+        "stiffness_pN_per_nm2": float(stiffness[i]),
+        "bending_energy_pNnm": state.bending_energy,
+        "tension_work_pNnm": state.tension_work,
+        "axial_work_pNnm": state.axial_work,
+        "energy_pNnm": state.energy,
+        "axial_force_pN": state.axial_force,
+        "height_nm": state.height,
+        "edge_tension_pN_per_nm": state.edge_tension,
+        "area_nm2": state.area,
+        "stable": int(curve.stable[i]),
+    }
+
+
+def _write_profile(path: Path, state) -> None:
+    from constrict.rundir import SeriesWriter
+
+    writer = SeriesWriter(path)
+    try:
+        for row in zip(state.s, state.r, state.z, state.psi, state.H, state.tension, state.collar_density):
+            writer.append(dict(zip(("s_nm", "r_nm", "z_nm", "psi_rad", "H_per_nm", "tension_pN_per_nm",
+                                    "collar_density"), map(float, row))))
+    finally:
+        writer.close()
+
+
+def write_revolved_vtu(path: Path, state, segments: int = REVOLVE_SEGMENTS) -> Path:
+    """The profile revolved about the z axis as an ASCII VTK UnstructuredGrid of quads.
+
+    Point data: H (1/nm), tension λ (pN/nm), collar density; the profile is
+    thinned to at most 400 meridian points.
+    """
+    import numpy as np
+
+    n = state.s.size
+    keep = np.unique(np.linspace(0, n - 1, min(n, 400)).round().astype(int))
+    r, z = state.r[keep], state.z[keep]
+    theta = np.linspace(0.0, 2.0 * math.pi, segments, endpoint=False)
+    x = (r[:, None] * np.cos(theta)[None, :]).ravel()
+    y = (r[:, None] * np.sin(theta)[None, :]).ravel()
+    zz = np.repeat(z, segments)
+    m = keep.size
+    cells = []
+    for i in range(m - 1):
+        for j in range(segments):
+            jn = (j + 1) % segments
+            cells.append((i * segments + j, i * segments + jn, (i + 1) * segments + jn, (i + 1) * segments + j))
+    npts, ncells = m * segments, len(cells)
+
+    def data(name, values):
+        vals = np.repeat(values[keep], segments)
+        return (f'<DataArray type="Float64" Name="{name}" format="ascii">'
+                + " ".join(f"{v:.9g}" for v in vals) + "</DataArray>")
+
+    points = " ".join(f"{a:.9g} {b:.9g} {c:.9g}" for a, b, c in zip(x, y, zz))
+    conn = " ".join(" ".join(map(str, c)) for c in cells)
+    offsets = " ".join(str(4 * (k + 1)) for k in range(ncells))
+    types = " ".join(["9"] * ncells)
+    text = ('<?xml version="1.0"?>\n<VTKFile type="UnstructuredGrid" version="0.1" byte_order="LittleEndian">'
+            f'<UnstructuredGrid><Piece NumberOfPoints="{npts}" NumberOfCells="{ncells}">'
+            f'<PointData>{data("H", state.H)}{data("tension", state.tension)}'
+            f'{data("collar", state.collar_density)}</PointData>'
+            f'<Points><DataArray type="Float64" NumberOfComponents="3" format="ascii">{points}</DataArray></Points>'
+            f'<Cells><DataArray type="Int64" Name="connectivity" format="ascii">{conn}</DataArray>'
+            f'<DataArray type="Int64" Name="offsets" format="ascii">{offsets}</DataArray>'
+            f'<DataArray type="UInt8" Name="types" format="ascii">{types}</DataArray></Cells>'
+            '</Piece></UnstructuredGrid></VTKFile>\n')
+    Path(path).write_text(text)
+    return Path(path)
+
+
+def _profile_points(curve, every: int) -> list[int]:
+    n = len(curve.states)
+    chosen = set(range(0, n, every)) if every > 0 else {0}
+    chosen |= {lp.index for lp in curve.limits} | {n - 1}
+    return sorted(chosen)
+
+
+def run_case(cfg, run, case: str) -> dict:
+    """Trace one case; write its series, profiles and surfaces; return its summary."""
+    from constrict.vtkio import write_pvd
+    from solvers.axisym_neck import trace_constriction
+
+    k = cfg.continuation
+    setup = setup_for(cfg, case)
+    start = time.perf_counter()
+    with run.progress(1.0, case) as bar:
+        curve = trace_constriction(setup, k.radius_min, points=k.points, tol=k.tol, load_max=k.load_max,
+                                   progress=bar.update_to)
+    elapsed = time.perf_counter() - start
+    stiffness = curve.stiffness()
+    series = run.series(case)
+    for i, state in enumerate(curve.states):
+        series.append(_row(i, state, curve, stiffness))
+    series.close()
+    if run.is_root:
+        prof_dir = run.path / "profiles"
+        prof_dir.mkdir(exist_ok=True)
+        fields = run.fields_dir() if cfg.output.fields else None
+        pvd = []
+        for i in _profile_points(curve, cfg.output.profile_every):
+            _write_profile(prof_dir / f"{case}_{i:04d}.csv", curve.states[i])
+            if fields is not None:
+                name = f"{case}_{i:04d}.vtu"
+                write_revolved_vtu(fields / name, curve.states[i])
+                pvd.append((curve.reference.collar_radius - curve.states[i].collar_radius, name))
+        if fields is not None and pvd:
+            write_pvd(fields / f"{case}.pvd", pvd)
+    limits = [dict(kind=lp.kind, collar_radius_nm=lp.collar_radius, constriction_nm=lp.constriction,
+                   line_load_pN_per_nm=lp.line_load, pressure_pN_per_nm2=lp.pressure, energy_pNnm=lp.energy,
+                   near_point=lp.index) for lp in curve.limits]
+    for lp in limits:
+        run.log.info("%s: %s limit point at collar radius %.4f nm, line load %.5g pN/nm, energy %.6g pN·nm",
+                     case, lp["kind"], lp["collar_radius_nm"], lp["line_load_pN_per_nm"], lp["energy_pNnm"])
+    last = curve.states[-1]
+    run.log.info("%s: %d points in %.2f s (%.3f s/point); %d limit points; final radius %.4g nm, load %.4g pN/nm",
+                 case, len(curve.states), elapsed, elapsed / len(curve.states), len(limits),
+                 last.collar_radius, last.line_load)
+    return {"points": len(curve.states), "wall_time_s": elapsed, "time_per_point_s": elapsed / len(curve.states),
+            "reference_collar_radius_nm": curve.reference.collar_radius,
+            "reference_axial_force_pN": curve.reference.axial_force,
+            "final_collar_radius_nm": last.collar_radius, "final_line_load_pN_per_nm": last.line_load,
+            "max_line_load_pN_per_nm": float(max(s.line_load for s in curve.states)),
+            "limit_points": limits, "folds": bool(any(lp["kind"] == "load" for lp in limits))}
+
+
+def run(cfg, run) -> dict:
+    """Trace every case; a failing case does not stop the others (the run fails at the end)."""
+    m = cfg.membrane
+    run.log.info("neck constriction: κ = %g pN·nm (standard; the study's %g), σ = %g pN/nm, collar %g nm (%s)",
+                 m.kappa, 2 * m.kappa, m.sigma, cfg.collar.height, cfg.collar.direction)
+    failures, cases = [], {}
+    for case in cfg.study.cases:
+        try:
+            cases[case] = run_case(cfg, run, case)
+        except Exception as exc:  # noqa: BLE001 - recorded, the other cases still run
+            run.log.error("case %s failed: %s", case, exc, exc_info=run.log.isEnabledFor(logging.DEBUG))
+            failures.append(f"{case}: {exc}")
+    summary = {"cases": cases}
+    if run.is_root:
+        (run.path / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+        if cfg.output.figures:
+            plot(run.path, cfg)
+    if failures:
+        raise CaseFailed("; ".join(failures))
+    return summary
+
+
+# ---------------------------------------------------------------------------
+# figures (from the CSVs only)
+# ---------------------------------------------------------------------------
+def _branches(x, y, stable):
+    """Consecutive runs of equal stability, each (x, y, stable), sharing their end points."""
+    runs, start = [], 0
+    for i in range(1, len(stable) + 1):
+        if i == len(stable) or stable[i] != stable[start]:
+            end = min(i + 1, len(stable))
+            runs.append((x[start:end], y[start:end], bool(stable[start])))
+            start = i
+    return runs
+
+
+def _series(run_dir: Path, cfg) -> dict:
+    from constrict.plotting import read_csv
+
+    out = {}
+    for case in cfg.study.cases:
+        path = Path(run_dir) / f"series_{case}.csv"
+        if path.exists():
+            cols = read_csv(path)
+            if cols and len(cols.get("point", ())):
+                out[case] = cols
+    return out
+
+
+def plot(run_dir: Path, cfg, figures: bool = True) -> dict:
+    """Figures of a run from its CSVs: load, stiffness, energy vs constriction; shapes; profiles."""
+    from matplotlib.figure import Figure
+
+    run_dir = Path(run_dir)
+    summary_path = run_dir / "summary.json"
+    summary = json.loads(summary_path.read_text()) if summary_path.exists() else {}
+    if not figures:
+        return summary
+    fig_dir = run_dir / "figures"
+    fig_dir.mkdir(exist_ok=True)
+    series = _series(run_dir, cfg)
+    title = f"{cfg.study.title}\nκ = {cfg.membrane.kappa:g} pN·nm, σ = {cfg.membrane.sigma:g} pN/nm"
+
+    def new(ylabel, name, column, scale=1.0):
+        fig = Figure(figsize=(6.0, 4.2), layout="constrained")
+        ax = fig.add_subplot()
+        for case, cols in series.items():
+            color = CASE_COLORS.get(case)
+            first = True
+            for x, y, st in _branches(cols["constriction_nm"], cols[column] * scale, cols["stable"] > 0.5):
+                ax.plot(x, y, color=color, ls="-" if st else "--",
+                        label=CASE_LABELS.get(case, case) if first else None)
+                first = False
+            for lp in summary.get("cases", {}).get(case, {}).get("limit_points", []):
+                if column == "line_load_pN_per_nm" and lp["kind"] == "load":
+                    ax.plot(lp["constriction_nm"], lp["line_load_pN_per_nm"], "o", color=color, mfc="none")
+        ax.set_xlabel("constriction (nm)")
+        ax.set_ylabel(ylabel)
+        ax.legend(loc="best", fontsize="small", title="dashed: unstable under force control",
+                  title_fontsize="x-small")
+        ax.set_title(title, fontsize="medium")
+        fig.savefig(fig_dir / name, dpi=150)
+
+    if series:
+        new("collar line load P·h (pN/nm)", "load_constriction.png", "line_load_pN_per_nm")
+        new("stiffness d(load)/d(constriction) (pN/nm²)", "stiffness.png", "stiffness_pN_per_nm2")
+        new("bending energy (pN·nm)", "bending_energy.png", "bending_energy_pNnm")
+        new("energy: bending + tension work + axial work (pN·nm)", "energy.png", "energy_pNnm")
+        new("tension work σΔA (pN·nm)", "tension_work.png", "tension_work_pNnm")
+    _plot_shapes(run_dir, cfg, fig_dir, title)
+    return summary
+
+
+def _plot_shapes(run_dir: Path, cfg, fig_dir: Path, title: str) -> None:
+    """Meridian shapes (r, z) at the saved points; H and λ along the profile (study Fig. S4)."""
+    from matplotlib.figure import Figure
+
+    from constrict.plotting import read_csv
+
+    for case in cfg.study.cases:
+        files = sorted((run_dir / "profiles").glob(f"{case}_*.csv"))
+        if not files:
+            continue
+        fig = Figure(figsize=(11.0, 4.0), layout="constrained")
+        ax_shape, ax_h, ax_l = fig.subplots(1, 3)
+        cmap = __import__("matplotlib").colormaps["viridis"]
+        for j, path in enumerate(files):
+            p = read_csv(path)
+            color = cmap(j / max(1, len(files) - 1))
+            label = path.stem.rsplit("_", 1)[1]
+            ax_shape.plot(p["r_nm"], p["z_nm"], color=color, lw=1)
+            ax_shape.plot(-p["r_nm"], p["z_nm"], color=color, lw=1)
+            ax_h.plot(p["z_nm"], p["H_per_nm"], color=color, lw=1, label=f"point {int(label)}")
+            ax_l.plot(p["z_nm"], p["tension_pN_per_nm"], color=color, lw=1)
+        ax_shape.set_aspect("equal", adjustable="datalim")
+        ax_shape.set_xlabel("r (nm)")
+        ax_shape.set_ylabel("z (nm)")
+        ax_h.set_xlabel("z (nm)")
+        ax_h.set_ylabel("mean curvature H (1/nm)")
+        ax_h.axhline(0.0, color="k", lw=0.5)
+        ax_l.set_xlabel("z (nm)")
+        ax_l.set_ylabel("local tension λ (pN/nm)")
+        ax_h.legend(fontsize="x-small", ncol=2)
+        fig.suptitle(f"{CASE_LABELS.get(case, case)} — {title}", fontsize="medium")
+        fig.savefig(fig_dir / f"shapes_{case}.png", dpi=130)

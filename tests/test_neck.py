@@ -1,0 +1,204 @@
+"""Tests of solvers/axisym_neck.py (axisymmetric collar constriction) and the neck_constriction study.
+
+Exact references (design note §4): a cylinder of radius R = √(κ/2σ) under
+tension σ is an equilibrium with axial force 2π√(2σκ) = 50.27 pN and bending
+energy πκL/R; a catenoid (H ≡ 0) is an equilibrium at zero load for any
+tension; a sphere at zero pressure and tension has bending energy 8πκ (4πκ per
+hemisphere).  Fold locations pinned below are what the solver finds
+(`tests/test_neck.py::test_folds_*` print them; rerun with ``-s``).
+"""
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from solvers.axisym_neck import (Collar, NeckSetup, catenoid_ends, solve_load,  # noqa: E402
+                                 solve_radius, trace_constriction, unpinched)
+
+KAPPA, SIGMA = 160.0, 0.2          # pN nm (standard; the study's 320), pN/nm
+TOL = 1e-6                         # the shipped configs' solve_bvp tolerance
+F0 = 2 * math.pi * math.sqrt(2 * SIGMA * KAPPA)
+
+TUBE = NeckSetup(case="tube", collar=Collar(position=50.0))
+CAP = NeckSetup(case="cap", tension="area", collar=Collar(position=0.0, measure="arclength"))
+BASE = NeckSetup(case="base", length=80.0, outer_radius=60.0, collar=Collar(position=12.5))
+TUBULE = {where: NeckSetup(case="tubule", length=100.0, outer_radius=60.0, collar=Collar(position=z))
+          for where, z in (("cap", 90.0), ("tube", 50.0), ("base", 12.5))}
+
+
+def _walk(setup, radii, tol=TOL):
+    """Displacement control along radii (nm) from the unpinched shape; the last state."""
+    state = unpinched(setup, tol)
+    for r in radii:
+        state = solve_radius(setup, r, guess=state, tol=tol)
+    return state
+
+
+# --------------------------------------------------------------------------
+# exact solutions
+# --------------------------------------------------------------------------
+def test_unpinched_tube_is_the_exact_cylinder():
+    ref = unpinched(TUBE, TOL)
+    assert ref.collar_radius == pytest.approx(20.0, rel=1e-10)
+    assert ref.axial_force == pytest.approx(F0, rel=1e-10)                      # 50.27 pN
+    assert ref.bending_energy == pytest.approx(math.pi * KAPPA * 100.0 / 20.0, rel=1e-10)
+    # back from a constricted state: displacement control at r = R gives zero load
+    pinched = _walk(TUBE, [18.0])
+    back = solve_radius(TUBE, 20.0, guess=pinched, tol=TOL)
+    scale = KAPPA / TUBE.length_unit ** 2                                      # load unit κ/ℓ² (pN/nm)
+    print(f"\ntube back at R: load {back.line_load:.3e} pN/nm (from {pinched.line_load:.4f} at 18 nm)")
+    assert abs(back.line_load) < 10 * TOL * scale
+    assert np.max(np.abs(back.r - 20.0)) < 1e-6 * 20.0
+
+
+def test_catenoid_is_an_equilibrium_at_zero_load():
+    waist = 15.0
+    setup = NeckSetup(case="tube", ends=catenoid_ends(waist, 0.0, 20.0), collar=Collar(position=10.0))
+    r_collar = waist * math.cosh(10.0 / waist)
+    pinched = _walk(setup, [r_collar - 1.0])
+    state = solve_radius(setup, r_collar, guess=pinched, tol=TOL)
+    scale = KAPPA / setup.length_unit ** 2
+    print(f"\ncatenoid: load {state.line_load:.3e} pN/nm (pinched {pinched.line_load:.4f}); "
+          f"max |H| {np.max(np.abs(state.H)):.2e} 1/nm; bending {state.bending_energy:.2e} pN nm")
+    assert abs(pinched.line_load) > 0.01                       # the perturbed state is loaded ...
+    assert abs(state.line_load) < 10 * TOL * scale             # ... the catenoid is not
+    assert np.max(np.abs(state.H)) < 1e-5 / setup.length_unit
+    assert np.allclose(state.r, waist * np.cosh(state.z / waist), rtol=1e-6)
+
+
+def test_unpinched_cap_is_the_hemisphere():
+    ref = unpinched(CAP, TOL)
+    assert ref.collar_radius == pytest.approx(20.0, rel=1e-8)
+    # the spherical zone from the rim to the pole hole r = ε: 4πκ·√(1 − (ε/R)²)
+    zone = math.sqrt(1 - (CAP.hole_radius / 20.0) ** 2)
+    assert ref.bending_energy == pytest.approx(4 * math.pi * KAPPA * zone, rel=1e-8)
+    assert np.allclose(np.hypot(ref.r, ref.z), 20.0, rtol=1e-7)
+    assert np.max(np.abs(ref.tension)) < 1e-8                 # zero pressure needs zero tension
+
+
+# --------------------------------------------------------------------------
+# convergence and consistency
+# --------------------------------------------------------------------------
+@pytest.mark.parametrize("setup, radii", [(TUBE, [17.5, 15.0]), (CAP, [17.5, 15.0]),
+                                          (BASE, [31.0, 28.0, 25.0])], ids=["tube", "cap", "base"])
+def test_load_converges_under_tolerance_halving(setup, radii):
+    coarse = _walk(setup, radii, tol=TOL)
+    fine = _walk(setup, radii, tol=TOL / 2)
+    finer = _walk(setup, radii, tol=TOL / 100)
+    rel = abs(fine.line_load / coarse.line_load - 1)
+    rel_100 = abs(finer.line_load / coarse.line_load - 1)
+    print(f"\n{setup.case} at r = {radii[-1]} nm: load {coarse.line_load:.10f} (tol {TOL:g}, "
+          f"{coarse.s.size} nodes), {fine.line_load:.10f} (tol/2, {fine.s.size}), "
+          f"{finer.line_load:.10f} (tol/100, {finer.s.size}); rel {rel:.1e}, {rel_100:.1e}")
+    assert rel < 1e-3 and rel_100 < 1e-3
+    assert finer.s.size > coarse.s.size
+
+
+@pytest.mark.parametrize("setup, radius", [(TUBE, 12.0), (CAP, 12.0), (BASE, 28.0)],
+                         ids=["tube", "cap", "base"])
+def test_force_and_displacement_control_agree(setup, radius):
+    target = _walk(setup, np.linspace(unpinched(setup, TOL).collar_radius, radius, 6)[1:])
+    near = solve_radius(setup, radius + 0.3, guess=target, tol=TOL)
+    found = solve_load(setup, target.line_load, guess=near, tol=TOL)
+    assert found.collar_radius == pytest.approx(radius, rel=1e-6)
+    assert found.energy == pytest.approx(target.energy, rel=1e-6)
+
+
+def test_energy_grows_with_the_work_of_the_collar():
+    """Bending energy and the collar work are consistent: the tube stiffens (load rises with constriction)."""
+    a = _walk(TUBE, [17.0, 15.0])
+    b = solve_radius(TUBE, 14.0, guess=a, tol=TOL)
+    assert b.line_load > a.line_load > 0
+    assert b.bending_energy > a.bending_energy > unpinched(TUBE, TOL).bending_energy
+
+
+# --------------------------------------------------------------------------
+# folds: what the solver finds (regression; see the module docstring)
+# --------------------------------------------------------------------------
+def _trace(setup):
+    curve = trace_constriction(setup, 5.0, points=100, tol=TOL)
+    for lp in curve.limits:
+        print(f"\n{setup.case}: {lp.kind} limit point: radius {lp.collar_radius:.4f} nm, "
+              f"load {lp.line_load:.6f} pN/nm, energy {lp.energy:.3f} pN nm (near point {lp.index})")
+    return curve
+
+
+def _check_curve(curve):
+    assert len(curve.states) >= 100
+    assert curve.states[-1].collar_radius <= 5.0
+    assert curve.stable[0]
+
+
+def test_folds_cap_none():
+    curve = _trace(CAP)
+    _check_curve(curve)
+    assert curve.limits == [] and all(curve.stable)
+    assert np.all(np.diff(curve.line_load) > 0)
+
+
+def test_folds_tube_none():
+    curve = _trace(TUBE)
+    _check_curve(curve)
+    assert curve.limits == [] and all(curve.stable)
+    assert np.all(np.diff(curve.line_load) > 0)
+
+
+# base: with the collar at the H = 0 height (12.5 nm) the solver finds no fold; with the collar
+# lower on the base (z = 6 nm, r0 = 39.2 nm) a snap-through: a load maximum then a minimum.
+# Found by this test (run with -s) and benchmarks/neck.md.  Radius to 0.05 nm (parabola vertex
+# through points ~0.3 nm apart), load to 1e-4 relative (stationary at the fold: second order).
+BASE_LOW = NeckSetup(case="base", length=80.0, outer_radius=60.0, collar=Collar(position=6.0))
+BASE_LOW_FOLDS = [("load", 33.3238, 0.322821), ("load", 12.4952, 0.263359)]
+
+
+def test_folds_base_at_zero_mean_curvature_none():
+    curve = _trace(BASE)
+    _check_curve(curve)
+    assert curve.limits == [] and all(curve.stable)
+
+
+def test_folds_base_low_collar_snap_through():
+    curve = _trace(BASE_LOW)
+    _check_curve(curve)
+    loads = [lp for lp in curve.limits if lp.kind == "load"]
+    assert [lp.kind for lp in curve.limits] == [k for k, _, _ in BASE_LOW_FOLDS]
+    for lp, (_, radius, load) in zip(loads, BASE_LOW_FOLDS):
+        assert lp.collar_radius == pytest.approx(radius, abs=0.05)
+        assert lp.line_load == pytest.approx(load, rel=1e-4)
+    # unstable under force control exactly between the two folds
+    first, second = loads[0].index, loads[1].index
+    assert all(curve.stable[: first + 1]) and all(curve.stable[second + 1:])
+    assert not any(curve.stable[first + 1: second + 1])
+    assert loads[0].line_load > loads[1].line_load           # a maximum, then a minimum
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("where", ["cap", "tube", "base"])
+def test_folds_whole_tubule(where):
+    curve = _trace(TUBULE[where])
+    _check_curve(curve)
+    print(f"tubule {where}: {len(curve.limits)} limit points")
+    assert [lp.kind for lp in curve.limits] == []
+
+
+# --------------------------------------------------------------------------
+# the study driver, through the command line
+# --------------------------------------------------------------------------
+def test_neck_cap_config_runs(tmp_path):
+    import json
+
+    from constrict import cli
+
+    out = tmp_path / "run"
+    rc = cli.main(["run", "neck_cap", "--set", "continuation.points=20", "--set", "continuation.radius_min=15",
+                   "--outdir", str(out), "-q"])
+    assert rc == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["cases"]["cap"]["points"] >= 20
+    assert (out / "series_cap.csv").exists() and (out / "fields" / "cap.pvd").exists()
+    assert {p.name for p in (out / "figures").glob("*.png")} >= {"load_constriction.png", "stiffness.png",
+                                                                "energy.png", "shapes_cap.png"}
