@@ -224,7 +224,10 @@ class FemSection:
     hole_mesh_size: float = param(0.05, type=float, units="nm", gt=0.0,
                                   doc="element size at the hole edge; <= mesh_size")
     penalty_alpha: float = param(8.0, type=float, gt=0.0, doc="C0 interior-penalty α")
-    shear_modulus: float = param(1e-3, type=float, units="pN/nm", ge=0.0, doc="shear stabilisation modulus")
+    shear_modulus: float = param(1.0, type=float, units="pN/nm", ge=0.0,
+                                 doc="shear stabilisation modulus μ (updated reference: the last converged state)")
+    relax_passes: int = param(2, type=int, ge=0, le=50,
+                              doc="re-solves per step with the reference moved to the current state (removes the shear bias)")
     quadrature_degree: int = param(6, type=int, ge=2, le=12, doc="quadrature degree of every form")
     initial_step: float = param(0.5, type=float, units="nm or pN", gt=0.0,
                                 doc="first continuation step (nm under height control, pN under force control)")
@@ -233,8 +236,8 @@ class FemSection:
     max_step: float = param(2.0, type=float, units="nm or pN", gt=0.0, doc="largest step; >= initial_step")
     max_failures: int = param(6, type=int, ge=1, doc="consecutive failed steps before giving up")
     newton_rtol: float = param(1e-10, type=float, gt=0.0, doc="Newton relative residual tolerance")
-    newton_atol: float = param(1e-8, type=float, gt=0.0, doc="Newton absolute residual tolerance")
-    newton_max_it: int = param(25, type=int, ge=1, doc="Newton iterations per step")
+    newton_atol: float = param(1e-7, type=float, gt=0.0, doc="Newton absolute residual tolerance")
+    newton_max_it: int = param(12, type=int, ge=1, doc="Newton iterations per step")
 
 
 @dataclass(frozen=True)

@@ -39,10 +39,15 @@ class NewtonResult:
         return names.get(self.reason, str(self.reason))
 
 
-def default_options(rtol=1e-10, atol=1e-8, max_it=25, linesearch="basic") -> dict:
+def default_options(rtol=1e-10, atol=1e-7, max_it=12, linesearch="basic", stol=1e-12) -> dict:
     """SNES/KSP options: full Newton steps (failures are handled by cutting the load
-    step), MUMPS LU. Converged when ‖F‖ < atol or ‖F‖ < rtol‖F₀‖; the residual rows
-    are nodal forces (pN) and area errors (nm²).
+    step), MUMPS LU. Converged when ‖F‖ < atol or ‖F‖ < rtol‖F₀‖ or the Newton update
+    ‖δw‖ < stol‖w‖; the residual rows are nodal forces (pN) and area errors (nm²).
+
+    Measured (3D pulling, 11k–24k dofs, F ≈ 10 pN): the residual's round-off floor
+    is 1.5e-8 pN, so an atol below that can never be met once converged; stol =
+    1e-12 accepts a state whose quadratic-convergent update has reached round-off
+    (a relative change of 1e-12), never a stagnating one.
 
     MUMPS needs extra workspace (ICNTL(14)) on the indefinite (u, λ) saddle-point
     system (model.md §5: INFOG(1) = −9 otherwise).
@@ -52,14 +57,13 @@ def default_options(rtol=1e-10, atol=1e-8, max_it=25, linesearch="basic") -> dic
         "snes_linesearch_type": linesearch,
         "snes_rtol": rtol,
         "snes_atol": atol,
-        "snes_stol": 0.0,
+        "snes_stol": stol,
         "snes_max_it": max_it,
         "snes_max_funcs": 10000,
         "ksp_type": "preonly",
         "pc_type": "lu",
         "pc_factor_mat_solver_type": "mumps",
         "mat_mumps_icntl_14": 200,
-        "mat_mumps_icntl_24": 1,
     }
 
 

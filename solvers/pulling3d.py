@@ -15,9 +15,24 @@ height of the hole edge. Edge conditions (as in the axisymmetric model):
 * hole edge Γ_I: u_x = u_y = 0, normal held at +z, pulled upward either by a
   total force F (force control) or to a height h (u_z = h, height control, F
   then is the reaction: the sum of the residual over the hole's z-dofs).
+
+Shear stabilisation (Sauer et al., JCP 2017, "A-st": updated reference). The
+fluid membrane has no in-plane shear stiffness, and the C0 interior-penalty
+and edge-moment terms make the discrete energy *indefinite* in tangential
+nodal motions once the surface is curved (measured on the exact tube: the
+tangent's inertia is wrong for μ below ~ακ/R²; tests/test_tube_equilibrium.py).
+Here the shear term (μ/2)(I1/J − 2) is measured from the last converged state,
+with μ = O(1) pN/nm so the tangent stays definite up to the plateau, and every
+step is followed by ``relax_passes`` re-solves at the same load, each with the
+reference moved to the current state (:meth:`TubePulling3D.relax`): the shear
+force is then zero where the pass starts and the bias decays pass by pass.
+Measured (quick mesh, μ = 1, to 10 nm): force error against the axisymmetric
+model up to +0.9 % with one pass, ≤ +0.86 % (at 0.5 nm, the mesh error) and
++0.17 % at 9 nm with three; without passes +7 %.
 """
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 from dataclasses import dataclass
@@ -60,6 +75,12 @@ class TubePulling3D:
         if control not in ("height", "force"):
             raise ValueError(f"control must be 'height' or 'force', got {control!r}")
         self.control = control
+        self.relax_passes = int(fem_options.relax_passes)
+        self.relax_iterations = 0
+        # ‖F‖ of the last solve (with its shear reference) and ‖F‖ once the reference is
+        # moved to the solution (the force the stabilisation still carried), per step.
+        self.residual_norms = (0.0, 0.0)
+        self._last_relax_norm = 0.0
         self.comm = comm or MPI.COMM_WORLD
         self.sigma_value = float(membrane.sigma)
         self.patch_radius = float(geometry.patch_radius)
@@ -219,16 +240,17 @@ class TubePulling3D:
         (self.height if self.control == "height" else self.force).value = value
 
     def save(self):
-        return self.w.x.array.copy()
+        """Snapshot of the state: (w, shear reference)."""
+        return self.w.x.array.copy(), self.X_shear.x.array.copy()
 
     def restore(self, snapshot):
-        self.w.x.array[:] = snapshot
+        self.w.x.array[:], self.X_shear.x.array[:] = snapshot
 
     def predict(self, t_new: float, history):
         """Tangent (Euler) predictor: one Newton update from the last converged state at
         the new load. (A secant predictor was measured to give 10⁴× larger initial
         residuals here and Newton divergence: the in-plane fluid modes are soft.)"""
-        self.w.x.array[:] = history[-1][1]
+        self.restore(history[-1][1])
         self.set_load(t_new)
         self.solver.single_step()
 
@@ -237,8 +259,17 @@ class TubePulling3D:
         self.X_shear.x.array[:] = self.X0.x.array + self.w.x.array[self.map_u]
 
     def solve_at(self, load: float):
+        """Newton at ``load``, then the shear relaxation passes; a failed pass fails the step
+        (the stepper then restores the last converged state, reference included, and cuts)."""
         self.set_load(load)
-        return self.solver.solve()
+        result = self.solver.solve()
+        if result.converged:
+            self.relax_iterations = self.relax(self.relax_passes)
+            if self.relax_iterations is None:
+                return dataclasses.replace(result, converged=False)
+            self.residual_norms = (result.residual_norm if self.relax_passes == 0
+                                   else self._last_relax_norm, self.solver.residual_norm())
+        return result
 
     def continuation(self, loading, fem_options) -> Iterator[dict]:
         """Converged steps from zero load to the target of ``loading`` (see module docstring)."""
@@ -246,11 +277,37 @@ class TubePulling3D:
         ctl = StepControl(fem_options.initial_step, fem_options.min_step, fem_options.max_step,
                           fem_options.max_failures)
         for step in step_load(self, 0.0, stop, ctl):
-            self.accept()
             rec = self.record()
             rec.update(load=step.load, newton_iterations=step.iterations,
+                       relax_iterations=self.relax_iterations,
+                       residual_norm=self.residual_norms[0],
+                       unbalanced_shear_norm=self.residual_norms[1],
                        step_size=step.step_size, step=step.index)
             yield rec
+
+    def relax(self, passes: int) -> int:
+        """Remove the shear-stabilisation bias of a converged state (same load).
+
+        The updated-reference shear term resists only the in-plane motion of
+        the current step, but that resistance (μ × incremental shear) still
+        biases the equilibrium, in proportion to μ and to the step size. Each
+        pass makes the current state the reference (so the shear force is
+        zero there) and re-solves; the remaining bias decays by a factor
+        μ/(μ + k) per pass for a mode of stiffness k. Returns the Newton
+        iterations spent, or None if a pass did not converge (the state is then
+        left as it is: the caller restores).
+        """
+        total = 0
+        self.accept()
+        for k in range(passes):
+            result = self.solver.solve()
+            if not result.converged:
+                log.info("shear relaxation pass %d did not converge (%s)", k + 1, result.reason_name)
+                return None
+            total += result.iterations
+            self._last_relax_norm = result.residual_norm
+            self.accept()
+        return total
 
     # ---------------------------------------------------------------- output
     def write_fields(self, path: Path, step: int | None = None) -> None:
