@@ -33,7 +33,9 @@ def test_quick_is_the_study_case_on_a_coarse_mesh():
     assert (cfg.geometry.patch_radius, cfg.geometry.hole_radius) == (20.0, 0.2)
     assert cfg.loading.height_max == 10.0
     assert cfg.study.models == ("axisym", "3d")
-    assert (cfg.fem.mesh_size, cfg.fem.hole_mesh_size) == (2.0, 0.1)
+    # coarser outer mesh than the default (1 nm); the hole mesh as the default
+    # (0.1 nm stalls Newton near the hole: solvers/pulling3d.py)
+    assert (cfg.fem.mesh_size, cfg.fem.hole_mesh_size) == (2.0, 0.05)
 
 
 def test_defaults_fill_missing_sections(tmp_path):
