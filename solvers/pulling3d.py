@@ -4,17 +4,22 @@ Reference: the annulus r_h < ρ < R_p in the plane z = 0 (chart = reference
 patch). Unknowns: displacement u ∈ [P2]³ and tension multiplier λ ∈ P1
 (Taylor–Hood pair). Total potential (see :mod:`weakforms.helfrich`)
 
-    Π(u, λ) = ∫ [W J + λ(J − 1) + W_s] dA0 + Π_IP + Π_rot − σ A_proj(Γ_O) − F ū_z(Γ_I),
+    Π(u, λ) = ∫ [W J + λ(J − 1) + W_s] dA0 + Π_IP + Π_rot − σ A_proj(Γ_O),
 
 where A_proj(Γ_O) = ½∮(X dY − Y dX) is the area enclosed by the outer edge
-(its variation is the edge traction σν, model.md §3) and ū_z(Γ_I) the mean
-height of the hole edge. Edge conditions (as in the axisymmetric model):
+(its variation is the edge traction σν, model.md §3). Edge conditions (as in
+the axisymmetric model):
 
 * outer edge Γ_O: u_z = 0, normal held at +z (flat), in-plane motion free,
   traction σ (so the material area is conserved and the edge moves inward);
-* hole edge Γ_I: u_x = u_y = 0, normal held at +z, pulled upward either by a
-  total force F (force control) or to a height h (u_z = h, height control, F
-  then is the reaction: the sum of the residual over the hole's z-dofs).
+* hole edge Γ_I: a rigid ring (u_x = u_y = 0, u_z = h on all its nodes),
+  normal held at +z. The axial force F is the ring's reaction: the sum of
+  ∂Π/∂u_z over the hole's z-dofs. Height control prescribes h. Force control
+  prescribes F and solves F(h) = F_target for the ring height by secant
+  iterations, each a height-controlled solve (:meth:`TubePulling3D._solve_force`).
+  (Measured: a line load F/L on individually free hole nodes, the first
+  design, stalls after the first 1 pN once the shear relaxation passes run;
+  the ring, a rigid bead as in an optical-trap pull, does not.)
 
 Shear stabilisation (Sauer et al., JCP 2017, "A-st": updated reference). The
 fluid membrane has no in-plane shear stiffness, and the C0 interior-penalty
@@ -77,6 +82,7 @@ class TubePulling3D:
         self.control = control
         self.relax_passes = int(fem_options.relax_passes)
         self.relax_iterations = 0
+        self.secant_updates = 0   # force control: secant updates of the ring height in the last step
         # ‖F‖ of the last solve (with its shear reference) and ‖F‖ once the reference is
         # moved to the solution (the force the stabilisation still carried), per step.
         self.residual_norms = (0.0, 0.0)
@@ -112,7 +118,9 @@ class TubePulling3D:
             c0=const(membrane.spontaneous_curvature), shear=const(fem_options.shear_modulus),
             alpha=const(fem_options.penalty_alpha))
         self.sigma = const(self.sigma_value)
-        self.force = const(0.0)
+        self.target_force = 0.0
+        self._ring = (0.0, 0.0)   # (h, F) of the last converged state (force control)
+        self._ring_slope = None   # dF/dh of the last force step (pN/nm)
         self.height = const(0.0)
         self._build_forms(fem_options.quadrature_degree)
         self._build_bcs()
@@ -155,17 +163,13 @@ class TubePulling3D:
         hole_length = fem.Constant(mesh, PETSc.ScalarType(1.0))
         hole_length.value = assemble_scalar(compat.form(
             fem.Constant(mesh, PETSc.ScalarType(1.0)) * ds(charts.INNER)))
-        pull = -(self.force / hole_length) * u[2] * ds(charts.INNER)
-        self.energy = bulk + ip + flat_edges + tension + pull
+        self.energy = bulk + ip + flat_edges + tension
 
         v = ufl.TestFunction(self.W)
         dw = ufl.TrialFunction(self.W)
         residual = ufl.derivative(self.energy, self.w, v)
         self.residual_form = compat.form(residual)
         self.jacobian_form = compat.form(ufl.derivative(residual, self.w, dw))
-        # Reaction (height control): residual of the energy without the pull term.
-        self.reaction_form = compat.form(ufl.derivative(bulk + ip + flat_edges + tension,
-                                                        self.w, v))
         self.scalar_forms = {
             "bending": compat.form(hf.bending_energy(kin, p, dx)),
             "penalty": compat.form(ip + flat_edges),
@@ -193,8 +197,7 @@ class TubePulling3D:
             dofs = fem.locate_dofs_topological(sub.sub(comp), fdim, inner)
             bcs.append(fem.dirichletbc(zero, dofs, sub.sub(comp)))
         self.hole_z_dofs = fem.locate_dofs_topological(sub.sub(2), fdim, inner)
-        if self.control == "height":
-            bcs.append(fem.dirichletbc(self.height, self.hole_z_dofs, sub.sub(2)))
+        bcs.append(fem.dirichletbc(self.height, self.hole_z_dofs, sub.sub(2)))
         outer_z = fem.locate_dofs_topological(sub.sub(2), fdim, outer)
         bcs.append(fem.dirichletbc(zero, outer_z, sub.sub(2)))
         self.bcs = bcs
@@ -206,7 +209,7 @@ class TubePulling3D:
 
     def reaction_force(self) -> float:
         """Axial force on the hole edge (pN): Σ of ∂Π_int/∂u_z over the hole's z-dofs."""
-        b = fem_petsc.assemble_vector(self.reaction_form)
+        b = fem_petsc.assemble_vector(self.residual_form)
         b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
         value = float(np.sum(b.array[self.hole_z_dofs]))
         b.destroy()
@@ -220,7 +223,7 @@ class TubePulling3D:
         """Observables of the current state, with units in the keys."""
         area = assemble_scalar(self.scalar_forms["area"])
         enclosed = assemble_scalar(self.scalar_forms["enclosed"])
-        force = self.reaction_force() if self.control == "height" else float(self.force.value)
+        force = self.reaction_force()
         return {
             "height_nm": self.tip_height(),
             "force_pN": force,
@@ -237,7 +240,11 @@ class TubePulling3D:
 
     # ----------------------------------------------------------- solving
     def set_load(self, value: float):
-        (self.height if self.control == "height" else self.force).value = value
+        """Height control: the ring height (nm); force control: the target force (pN)."""
+        if self.control == "height":
+            self.height.value = value
+        else:
+            self.target_force = value
 
     def save(self):
         """Snapshot of the state: (w, shear reference)."""
@@ -252,7 +259,8 @@ class TubePulling3D:
         residuals here and Newton divergence: the in-plane fluid modes are soft.)"""
         self.restore(history[-1][1])
         self.set_load(t_new)
-        self.solver.single_step()
+        if self.control == "height":
+            self.solver.single_step()
 
     def accept(self):
         """Mark the current state converged: it becomes the shear-stabilisation reference."""
@@ -262,6 +270,12 @@ class TubePulling3D:
         """Newton at ``load``, then the shear relaxation passes; a failed pass fails the step
         (the stepper then restores the last converged state, reference included, and cuts)."""
         self.set_load(load)
+        if self.control == "force":
+            return self._solve_force(load)
+        return self._solve_height()
+
+    def _solve_height(self):
+        self.relax_iterations = 0
         result = self.solver.solve()
         if result.converged:
             self.relax_iterations = self.relax(self.relax_passes)
@@ -280,10 +294,57 @@ class TubePulling3D:
             rec = self.record()
             rec.update(load=step.load, newton_iterations=step.iterations,
                        relax_iterations=self.relax_iterations,
+                       secant_updates=self.secant_updates,
                        residual_norm=self.residual_norms[0],
                        unbalanced_shear_norm=self.residual_norms[1],
                        step_size=step.step_size, step=step.index)
             yield rec
+
+    def _solve_force(self, force: float):
+        """Force control of the ring: find h with F(h) = ``force`` by secant iterations.
+
+        g(h) = F(h) − F_target, F(h) the reaction of a height-controlled solve
+        (Newton + relaxation passes, from the last converged state). Start: the
+        last step's stiffness dF/dh, or at the first step the tether scale
+        f0/ℓ = 2π√(2σκ)/√(κ/2σ) = 4πσ. Converged when |g| < 1e-7·max(F, 1 pN)
+        (the reaction's round-off is ~1e-8 pN); fails after 8 secant updates.
+        """
+        from solvers.newton import NewtonResult
+
+        self.secant_updates = 0
+
+        start = self.save()
+        h0, f0 = self._ring
+        slope = self._ring_slope or 4.0 * math.pi * self.sigma_value
+        points = [(h0, f0)]
+        h = h0 + (force - f0) / slope
+        total = 0
+        tol = 1e-7 * max(abs(force), 1.0)
+        for _ in range(8):
+            self.restore(start)
+            self.height.value = h
+            self.solver.single_step()
+            result = self._solve_height()
+            total += result.iterations + (self.relax_iterations or 0)
+            if not result.converged:
+                return dataclasses.replace(result, iterations=total)
+            f = self.reaction_force()
+            if abs(f - force) < tol:
+                self._ring_slope = (f - f0) / (h - h0) if h != h0 else slope
+                self._ring = (h, f)
+                # the step control sees the last solve's iterations (the step is as
+                # easy as that solve was); the record gets all of them
+                self.relax_iterations = total - result.iterations
+                self.secant_updates = len(points) - 1
+                return result
+            points.append((h, f))
+            (ha, fa), (hb, fb) = points[-2], points[-1]
+            if hb == ha or fb == fa:
+                break
+            h = hb + (force - fb) * (hb - ha) / (fb - fa)
+        log.info("force control: no ring height with F = %.6g pN after %d secant updates",
+                 force, len(points) - 1)
+        return NewtonResult(False, total, 0, float("nan"))
 
     def relax(self, passes: int) -> int:
         """Remove the shear-stabilisation bias of a converged state (same load).
