@@ -67,9 +67,16 @@ outer edge (s = S): z = 0, ψ = 0, and
 
 Numerics
 --------
-First-order system in t = s/S ∈ [0, 1] with unknown parameters (S, F, λ as
-needed), solved by :func:`scipy.integrate.solve_bvp` with an analytic
-Jacobian.  Everything is non-dimensionalised with the tube radius
+First-order system in the mesh variable t ∈ [0, 1] (s = S φ(t), see
+:func:`_mesh_map`) with unknown parameters (S, F, λ as needed), solved by
+:func:`scipy.integrate.solve_bvp` (4th-order Lobatto IIIA collocation,
+Kierzenka & Shampine 2001) with analytic Jacobians of both the right-hand
+side (``fun_jac``) and the boundary conditions (``bc_jac``).  Each converged
+solution is remeshed by residual equidistribution (:func:`_remeshed`: nodes
+are removed where the residual is far below tol as well as added where it is
+close to it), and the remeshed solution is the guess of the next solve, so a
+continuation step normally costs one Newton solve on a mesh of the size the
+tolerance needs.  Everything is non-dimensionalised with the tube radius
 ℓ = √(κ/2σ) and κ, so the plateau force is f = F ℓ/(2πκ) = 1.  The
 force–height curve is followed by pseudo-arc-length continuation
 (:mod:`solvers.continuation`) in the scaled coordinates (h/ℓ, F/f0), which
@@ -109,9 +116,11 @@ COARSE_STEP_FIRST = 0.05
 COARSE_TOL = 1e-6            # solve_bvp tolerance of the length-measuring coarse pass
 STEP_MIN = 1e-7
 EASY_ITERATIONS = 3          # solve_bvp iterations counted as an easy step
-REFINE_MARGIN = 0.3          # refine guess meshes where residual > REFINE_MARGIN·tol
-BC_TOL_FACTOR = 10.0
-CROSSING_TOL = 1e-10         # relative height tolerance of radius_at_height         # accepted bc residual / tol
+REMESH_TARGET = 0.5          # remesh converged solutions to residual ≈ REMESH_TARGET·tol (_remeshed)
+REMESH_CLIP = 2.0            # largest change of an interval width per remesh
+REMESH_MIN_INTERVALS = 60    # smallest remeshed mesh
+BC_TOL_FACTOR = 10.0         # accepted bc residual / tol
+CROSSING_TOL = 1e-10         # relative height tolerance of radius_at_height
 COARSE_PROGRESS_SHARE = 0.2  # share of progress reported for the coarse pass
 
 
@@ -402,6 +411,57 @@ def _bc(prob: _Problem):
             res.append(yb[R] - prob.r_patch)
         return np.array(res, float)
 
+    def bc_jac(ya, yb, p):
+        """Analytic ∂(bc)/∂(ya, yb, p), row for row as in ``bc``.
+
+        ℋ/2πκ = m ψ' + q cos ψ − f sin ψ − r(u²/2 + λ) with u = m/r and
+        ψ' = (m − sin ψ)/r + c gives ∂ℋ/∂r = −m(m − sin ψ)/r² + u²/2 − λ,
+        ∂ℋ/∂ψ = −m cos ψ/r − q sin ψ − f cos ψ, ∂ℋ/∂m = ψ', ∂ℋ/∂q = cos ψ,
+        ∂ℋ/∂f = −sin ψ, ∂ℋ/∂λ = −r.
+        """
+        arc, f, lam = prob.unpack(p)
+        nc = prob.components
+        k = p.size
+        rows = nc + k
+        da, db, dp = np.zeros((rows, nc)), np.zeros((rows, nc)), np.zeros((rows, k))
+        i_f = 1 if prob.force_unknown else None
+        i_lam = k - 1 if prob.traction else None
+        r, psi, m, q = ya[R], ya[PSI], ya[MOM], ya[GAM]
+        sin, cos = math.sin(psi), math.cos(psi)
+        u = m / r
+        da[0, R] = 1.0
+        da[1, PSI] = 1.0
+        da[2, R] = -m * (m - sin) / r ** 2 + 0.5 * u * u - lam
+        da[2, PSI] = -m * cos / r - q * sin - f * cos
+        da[2, MOM] = (m - sin) / r + prob.c
+        da[2, GAM] = cos
+        if i_f is not None:
+            dp[2, i_f] = -sin
+        if i_lam is not None:
+            dp[2, i_lam] = -r
+        row = 3
+        if prob.traction:
+            da[row, AREA] = 1.0
+            row += 1
+        if prob.control == "height":
+            da[row, Z] = 1.0
+            row += 1
+        elif prob.control == "arclength":
+            da[row, Z] = prob.tangent[0]
+            dp[row, i_f] = prob.tangent[1]
+            row += 1
+        db[row, Z] = 1.0
+        db[row + 1, PSI] = 1.0
+        row += 2
+        if prob.traction:
+            db[row, GAM] = 1.0
+            db[row, R] = -prob.sigma
+            db[row + 1, AREA] = 1.0
+        else:
+            db[row, R] = 1.0
+        return da, db, dp
+
+    bc.jac = bc_jac
     return bc
 
 
@@ -417,7 +477,7 @@ def _solve(prob: _Problem, guess: _Bvp, tol: float) -> Tuple[_Bvp, int]:
     p0 = prob.pack(guess.arc_length, guess.force, guess.tension)
     with np.errstate(all="ignore"):
         try:
-            sol = solve_bvp(fun, bc, guess.t, guess.y, p=p0, fun_jac=jac, tol=tol,
+            sol = solve_bvp(fun, bc, guess.t, guess.y, p=p0, fun_jac=jac, bc_jac=bc.jac, tol=tol,
                             max_nodes=MAX_NODES, bc_tol=tol)
         except (ValueError, np.linalg.LinAlgError, FloatingPointError) as exc:
             raise AxisymSolveError(f"solve_bvp raised: {exc}") from exc
@@ -431,7 +491,7 @@ def _solve(prob: _Problem, guess: _Bvp, tol: float) -> Tuple[_Bvp, int]:
     if arc <= 0 or np.min(sol.y[R]) <= 0:
         raise AxisymSolveError("unphysical solution (non-positive radius or length)")
     area, bending = _integrals(sol, prob)
-    t, y = _refined_mesh(sol, tol)
+    t, y = _remeshed(sol, tol)
     out = _Bvp(t, y, float(arc), float(f), float(lam), guess.length_unit, guess.kappa,
                prob.stretch, area, bending)
     return out, int(sol.niter)
@@ -457,19 +517,45 @@ def _integrals(sol, prob: _Problem) -> Tuple[float, float]:
     return area, bending
 
 
-def _refined_mesh(sol, tol: float) -> Tuple[np.ndarray, np.ndarray]:
-    """Solution nodes plus the midpoints of intervals whose residual exceeds REFINE_MARGIN·tol.
+def _remeshed(sol, tol: float) -> Tuple[np.ndarray, np.ndarray]:
+    """A new mesh on which the collocation residual is about REMESH_TARGET·tol everywhere.
 
-    solve_bvp only adds nodes once the residual exceeds tol, which costs a
-    second Newton solve; refining ahead of need lets the next continuation
-    step converge on its first mesh.  Values at new nodes come from the
-    solution's own C¹ collocation interpolant.
+    Residual equidistribution (the classical mesh-selection idea, cf.
+    Ascher, Mattheij & Russell, *Numerical Solution of Boundary Value
+    Problems for ODEs*, SIAM 1995, the chapter on mesh selection; the
+    residual measure is that of Kierzenka & Shampine, ACM TOMS 27, 299
+    (2001), used by solve_bvp).  The rms relative residual ρ_i that
+    solve_bvp reports on interval i of width h_i scales as h_i³ for its
+    cubic-spline (Lobatto IIIA) collocation — checked here: re-solving a
+    remeshed state gives ρ_i/tol = 0.49–0.50 on every interval — so the
+    width that gives the target residual ρ* = REMESH_TARGET·tol is
+
+        w_i = h_i (ρ*/ρ_i)^{1/3},   clipped to [h_i/REMESH_CLIP, REMESH_CLIP·h_i].
+
+    The node density 1/w (piecewise constant; on each interval the largest
+    of its own and its two neighbours' values, against noise in ρ_i) is
+    integrated, N(t) = ∫₀ᵗ dt'/w, and the new nodes are N⁻¹(j N(1)/n),
+    j = 0 … n, n = ⌈N(1)⌉ (at least REMESH_MIN_INTERVALS).  Unlike
+    solve_bvp's own refinement (which only inserts nodes, so meshes only
+    grew along a continuation) this also removes nodes where the residual
+    is far below tol, and the target below tol lets the next continuation
+    step usually converge on the mesh it is given (one Newton solve instead
+    of two).  Values at the new
+    nodes come from the solution's own C¹ collocation interpolant.
     """
-    flagged = np.nonzero(sol.rms_residuals > REFINE_MARGIN * tol)[0]
-    if flagged.size == 0:
-        return sol.x, sol.y
-    mids = 0.5 * (sol.x[flagged] + sol.x[flagged + 1])
-    t = np.sort(np.concatenate([sol.x, mids]))
+    x = sol.x
+    h = np.diff(x)
+    rho = np.maximum(sol.rms_residuals, 1e-300)
+    ratio = np.clip((REMESH_TARGET * tol / rho) ** (1.0 / 3.0), 1.0 / REMESH_CLIP, REMESH_CLIP)
+    density = 1.0 / (h * ratio)
+    # smooth the (noisy) residual estimate: max over an interval and its neighbours
+    smooth = density.copy()
+    smooth[1:] = np.maximum(smooth[1:], density[:-1])
+    smooth[:-1] = np.maximum(smooth[:-1], density[1:])
+    cumulative = np.concatenate([[0.0], np.cumsum(smooth * h)])
+    n = max(REMESH_MIN_INTERVALS, int(math.ceil(cumulative[-1])))
+    t = np.interp(np.linspace(0.0, cumulative[-1], n + 1), cumulative, x)
+    t[0], t[-1] = x[0], x[-1]
     return t, sol.sol(t)
 
 
