@@ -39,15 +39,16 @@ class NewtonResult:
         return names.get(self.reason, str(self.reason))
 
 
-def default_options(rtol=1e-10, atol=1e-7, max_it=12, linesearch="basic", stol=1e-12) -> dict:
+def default_options(rtol=1e-10, atol=1e-6, max_it=12, linesearch="basic", stol=1e-12) -> dict:
     """SNES/KSP options: full Newton steps (failures are handled by cutting the load
     step), MUMPS LU. Converged when ‖F‖ < atol or ‖F‖ < rtol‖F₀‖ or the Newton update
     ‖δw‖ < stol‖w‖; the residual rows are nodal forces (pN) and area errors (nm²).
 
-    Measured (3D pulling, 11k–24k dofs, F ≈ 10 pN): the residual's round-off floor
-    is 1.5e-8 pN, so an atol below that can never be met once converged; stol =
-    1e-12 accepts a state whose quadratic-convergent update has reached round-off
-    (a relative change of 1e-12), never a stagnating one.
+    Measured (3D pulling): the residual's round-off floor is 1.5e-8 pN at 11k–24k
+    dofs and F ≈ 10 pN, and 1.3e-7 pN on the 40 nm patch at F ≈ 19 pN; an atol
+    below the floor can never be met once converged (the continuation then
+    stalls). atol = 1e-6 pN is above both and still 1e-7 of the force; stol =
+    1e-12 accepts a state whose update has reached round-off.
 
     MUMPS needs extra workspace (ICNTL(14)) on the indefinite (u, λ) saddle-point
     system (model.md §5: INFOG(1) = −9 otherwise).

@@ -129,12 +129,8 @@ def test_study_case_matches_axisym_default_mesh():
 
 @pytest.mark.slow
 def test_kappa40_case_matches_axisym():
-    """Another (σ, κ): κ = 40 pN·nm, σ = 0.05 pN/nm, 40 nm patch (tube_pulling_kappa40.toml).
-
-    To 15 nm: measured (2026-12-16), the 3D continuation of this config stalls at
-    h = 15.98 nm of its 20 nm target (six step cuts down to 1.2e-3 nm fail); not
-    yet diagnosed (see the issue #2 note)."""
+    """Another (σ, κ): κ = 40 pN·nm, σ = 0.05 pN/nm, 40 nm patch (tube_pulling_kappa40.toml), to 20 nm."""
     cfg = C.load_config("tube_pulling_kappa40")
-    _, records = _run(cfg.membrane, cfg.geometry, 15.0,
+    _, records = _run(cfg.membrane, cfg.geometry, cfg.loading.height_max,
                       mesh_size=cfg.fem.mesh_size, hole_mesh_size=cfg.fem.hole_mesh_size)
     _assert_matches_axisym(cfg.membrane, cfg.geometry, records, 0.01)
