@@ -236,7 +236,7 @@ class FemSection:
     max_step: float = param(2.0, type=float, units="nm or pN", gt=0.0, doc="largest step; >= initial_step")
     max_failures: int = param(6, type=int, ge=1, doc="consecutive failed steps before giving up")
     newton_rtol: float = param(1e-10, type=float, gt=0.0, doc="Newton relative residual tolerance")
-    newton_atol: float = param(1e-7, type=float, gt=0.0, doc="Newton absolute residual tolerance")
+    newton_atol: float = param(1e-6, type=float, gt=0.0, doc="Newton absolute residual tolerance")
     newton_max_it: int = param(12, type=int, ge=1, doc="Newton iterations per step")
 
 
@@ -351,6 +351,8 @@ class NeckContinuationSection:
     load_max: float = param(100.0, type=float, units="pN/nm", gt=0.0, doc="stop when |line load| reaches this")
     points: int = param(100, type=int, ge=10, doc="about this many points per curve")
     tol: float = param(1e-6, type=float, gt=0.0, le=1e-3, doc="solve_bvp tolerance")
+    height_max: float = param(1e6, type=float, units="nm", gt=0.0,
+                              doc="free-height tubule: stop when the tip height reaches this")
 
 
 @dataclass(frozen=True)
