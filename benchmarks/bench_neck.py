@@ -34,7 +34,9 @@ CASES = {
     "tubule_cap": (NeckSetup(case="tubule", collar=Collar(position=90.0)), 9.0),
     "tubule_tube": (NeckSetup(case="tubule", collar=Collar(position=50.0)), 12.0),
     "tubule_base": (NeckSetup(case="tubule", collar=Collar(position=12.5)), 25.0),
+    "tubule_base_free": (NeckSetup(case="tubule", height="free", collar=Collar(position=12.5)), 30.8),
 }
+HEIGHT_MAX = {"tubule_base_free": 250.0}   # nm: the free tip rises without bound (neck_whole_tubule_free)
 TOLS = (1e-5, 1e-6)
 RADIUS_MIN = 5.0
 POINTS = 100
@@ -58,7 +60,8 @@ def main(names):
         for tol in TOLS:
             start = time.perf_counter()
             try:
-                curve = trace_constriction(setup, RADIUS_MIN, points=POINTS, tol=tol)
+                curve = trace_constriction(setup, RADIUS_MIN, points=POINTS, tol=tol,
+                                           height_max=HEIGHT_MAX.get(name, float("inf")))
                 elapsed = time.perf_counter() - start
                 npts = len(curve.states)
                 limits = "; ".join(f"{lp.kind} r={lp.collar_radius:.3f}" for lp in curve.limits) or "none"

@@ -64,7 +64,11 @@ free; "area": total area fixed (an area component a' = r), λ free.
   (radius free); the study's two-phase "half catenoid" base.
 * tubule: flat edge r = R_out, ψ = π, z = 0; tip hole r = r_h, ψ = π with
   z = L (height fixed, the pulling force unknown) or e = F/2πκ (height free,
-  the force of the unpinched tubule kept).
+  the force of the unpinched tubule kept: the study's Fig. S2).  With the
+  height free the tip height is a third continuation coordinate (the tubule
+  lengthens at almost constant radius and load); the unpinched tubule at
+  fixed force is stable iff dF/dh > 0 along the tethers of imposed height
+  (:func:`_unpinched_stable`).
 
 Controls: force (P given), radius (the radius r_c at the collar centre
 given, P unknown) and pseudo-arclength in (r_c/ℓ, P h ℓ²/κ).
@@ -79,6 +83,7 @@ from __future__ import annotations
 import functools
 import logging
 import math
+import warnings
 from dataclasses import dataclass, field, replace
 from typing import Callable, List, Optional, Sequence, Tuple
 
@@ -199,8 +204,8 @@ class _Problem:
     control: str                    # "force" | "radius" | "arclength"
     pressure: float = 0.0           # P ℓ³/κ, force control
     radius: float = 0.0             # r_c/ℓ, radius control
-    last: Tuple[float, float] = (0.0, 0.0)
-    tangent: Tuple[float, float] = (1.0, 0.0)
+    last: Tuple[float, ...] = (0.0, 0.0)
+    tangent: Tuple[float, ...] = (1.0, 0.0)
     step: float = 0.0
 
     @property
@@ -214,6 +219,11 @@ class _Problem:
     @property
     def nc(self) -> int:
         return 8 if self.area else 7
+
+    @property
+    def height_coordinate(self) -> bool:
+        """The tip height is a third continuation coordinate (the free-height tubule)."""
+        return self.setup.case == "tubule" and self.setup.height == "free"
 
     @property
     def p_unknown(self) -> bool:
@@ -469,7 +479,8 @@ def _bc(prob: _Problem):
             res.append(rc - prob.radius)
         elif prob.control == "arclength":
             load = p[nseg] * prob.collar_h
-            res.append(arclength_residual(np.array([rc, load]), np.array(prob.last),
+            coords = [rc, load, b1[Z]] if prob.height_coordinate else [rc, load]
+            res.append(arclength_residual(np.array(coords), np.array(prob.last),
                                           np.array(prob.tangent), prob.step))
         return np.array(res, float)
 
@@ -490,7 +501,11 @@ class _Sol:
     sol: object = None               # scipy's solution (interpolant), None for guesses
 
     def coords(self, prob: _Problem) -> np.ndarray:
-        return np.array([_control_radius(self, prob), self.pressure * prob.collar_h])
+        """Continuation coordinates (r_c/ℓ, P h ℓ²/κ[, z_tip/ℓ])."""
+        c = [_control_radius(self, prob), self.pressure * prob.collar_h]
+        if prob.height_coordinate:
+            c.append(float(self.y[(prob.nseg - 1) * prob.nc + Z, -1]))
+        return np.array(c)
 
 
 def _control_radius(sol: _Sol, prob: _Problem) -> float:
@@ -502,7 +517,7 @@ def _solve(prob: _Problem, guess: _Sol, tol: float) -> Tuple[_Sol, int]:
     fun, jac = _rhs(prob)
     bc = _bc(prob)
     nc = prob.nc
-    y0 = _with_components(guess.y, guess_nc(guess, prob), prob)
+    y0 = _with_components(guess.y, guess.y.shape[0] // prob.nseg, prob)
     p0 = list(guess.lengths)
     if prob.p_unknown:
         p0.append(guess.pressure)
@@ -529,10 +544,6 @@ def _solve(prob: _Problem, guess: _Sol, tol: float) -> Tuple[_Sol, int]:
         t = np.sort(np.concatenate([sol.x, 0.5 * (sol.x[flagged] + sol.x[flagged + 1])]))
         y = sol.sol(t)
     return _Sol(t, y, lengths, float(P), sol), int(sol.niter)
-
-
-def guess_nc(guess: _Sol, prob: _Problem) -> int:
-    return guess.y.shape[0] // prob.nseg
 
 
 def _with_components(y: np.ndarray, have: int, prob: _Problem) -> np.ndarray:
@@ -578,7 +589,7 @@ def _profile_guess(prob: _Problem, s: np.ndarray, Y: np.ndarray) -> _Sol:
     return _Sol(t, y, lengths, 0.0)
 
 
-def _exact_reference(setup: NeckSetup, nc: int) -> Tuple[np.ndarray, np.ndarray]:
+def _exact_reference(setup: NeckSetup) -> Tuple[np.ndarray, np.ndarray]:
     """Dense exact profile (scaled) of the unpinched cap (sphere) or clamped tube (cylinder/catenoid)."""
     ell = setup.length_unit
     sig = setup.sigma * ell ** 2 / setup.kappa
@@ -660,7 +671,7 @@ def _tether_reference(setup: NeckSetup) -> Tuple[np.ndarray, np.ndarray]:
 def _reference_guess(prob: _Problem) -> _Sol:
     setup = prob.setup
     if setup.case in ("cap", "tube"):
-        s, Y = _exact_reference(setup, prob.nc)
+        s, Y = _exact_reference(setup)
     else:
         s, Y = _tether_reference(setup)
     return _profile_guess(prob, s, Y)
@@ -896,14 +907,16 @@ def _extrapolate(last: _Sol, previous: _Sol, factor: float) -> _Sol:
 
 
 def _run(setup: NeckSetup, start: List[CurvePoint], radius_min: float, tol: float, step: float,
-         step_max: float, load_max: float, progress) -> List[CurvePoint]:
+         step_max: float, load_max: float, progress, height_max: float = math.inf) -> List[CurvePoint]:
     ell = setup.length_unit
     r0 = start[0].coords[0]
     r_min = radius_min / ell
     load_cap = load_max * ell ** 2 / setup.kappa
+    h_cap = height_max / ell
 
     def finished(p: CurvePoint) -> bool:
-        return p.coords[0] <= r_min or abs(p.coords[1]) >= load_cap
+        return (p.coords[0] <= r_min or abs(p.coords[1]) >= load_cap
+                or (p.coords.size > 2 and p.coords[2] >= h_cap))
 
     def on_point(p: CurvePoint):
         if progress is not None:
@@ -937,9 +950,30 @@ COARSE_TOL = 1e-4
 FINE_MARGIN = 1.6          # fine steps = coarse length / (FINE_MARGIN·points): chords exceed steps
 
 
+def _unpinched_stable(setup: NeckSetup, tol: float, dh: float = 0.5) -> bool:
+    """Stability of the unpinched shape under force control (collar load and end loads fixed).
+
+    Shapes with fixed ends are taken as stable (they are minima of the
+    constrained energy).  The free-height tubule holds its tip by the fixed
+    axial force F of the unpinched tubule of height L; along the one-parameter
+    family of tethers F(h) (height h imposed) the energy at fixed force,
+    E(h) − F h, has dE/dh = F(h) and second variation dF/dh, so the state is
+    stable against changes of its height iff dF/dh > 0 (Derényi, Jülicher &
+    Prost, PRL 88, 238101 (2002): F(h) overshoots and then oscillates about
+    f0 = 2π√(2σκ) as h grows, so both signs occur).  dF/dh by a central
+    difference over L ± dh (nm).
+    """
+    if not (setup.case == "tubule" and setup.height == "free"):
+        return True
+    fixed = replace(setup, height="fixed")
+    up = unpinched(replace(fixed, length=setup.length + dh), tol).axial_force
+    down = unpinched(replace(fixed, length=setup.length - dh), tol).axial_force
+    return up > down
+
+
 def trace_constriction(setup: NeckSetup, radius_min: float, points: int = 100, tol: float = 1e-8,
-                       load_max: float = 1e3, progress: Optional[Callable[[float], None]] = None
-                       ) -> NeckCurve:
+                       load_max: float = 1e3, progress: Optional[Callable[[float], None]] = None,
+                       height_max: float = math.inf) -> NeckCurve:
     """Pseudo-arclength continuation of (collar radius, line load) from the unpinched shape.
 
     Continues until the collar radius falls to ``radius_min`` (nm) or |line
@@ -954,25 +988,33 @@ def trace_constriction(setup: NeckSetup, radius_min: float, points: int = 100, t
     shape is stable, and it changes at each load limit point (exchange of
     stability at a fold of a one-parameter family); non-axisymmetric modes
     are not examined here.
+
+    Free-height tubule (``setup.height == "free"``): the tip height z_tip is a
+    third continuation coordinate, (r_c/ℓ, P h ℓ²/κ, z_tip/ℓ), so the curve is
+    followed where the tip rises steeply at almost constant radius and load
+    (the tubule lengthening at fixed axial force); the trace also stops when
+    z_tip reaches ``height_max`` (nm).  Its unpinched shape is stable or not
+    by :func:`_unpinched_stable`.
     """
     ell = setup.length_unit
     coarse = _run(setup, _start(setup, COARSE_STEP * 0.5, COARSE_TOL), radius_min, COARSE_TOL,
-                  COARSE_STEP, COARSE_STEP_MAX, load_max, None)
+                  COARSE_STEP, COARSE_STEP_MAX, load_max, None, height_max)
     step = _curve_length(coarse) / (FINE_MARGIN * points)
     tangent0 = coarse[1].coords - coarse[0].coords
     tangent0 /= np.linalg.norm(tangent0)
     first = step * abs(float(tangent0[0]))           # the second start point one step along the curve
-    fine = _run(setup, _start(setup, first, tol), radius_min, tol, step, step, load_max, progress)
+    fine = _run(setup, _start(setup, first, tol), radius_min, tol, step, step, load_max, progress, height_max)
     ref = unpinched(setup, tol)
     probf = _Problem(setup, "force")
     states = [_state(probf, p.payload, ref) for p in fine]
     limits = _limit_points(setup, states, ref, tol)
     stable, folds = [], 0
+    start_stable = _unpinched_stable(setup, tol)
     load_folds = sorted(lp.index for lp in limits if lp.kind == "load")
     for i in range(len(states)):
         while folds < len(load_folds) and i > load_folds[folds]:
             folds += 1
-        stable.append(folds % 2 == 0)
+        stable.append((folds % 2 == 0) == start_stable)
     if progress is not None:
         progress(1.0)
     return NeckCurve(setup, states, stable, limits, ref)
@@ -993,13 +1035,25 @@ def _limit_points(setup: NeckSetup, states: List[NeckState], ref: NeckState, tol
         for i in range(1, len(d)):
             if d[i - 1] * d[i] < 0:
                 j = slice(i - 1, i + 2)
+                x = radius[j] if kind == "load" else load[j]
+                y = load[j] if kind == "load" else radius[j]
+                with np.errstate(all="ignore"), warnings.catch_warnings():
+                    warnings.simplefilter("ignore", np.RankWarning)
+                    x_star = _vertex(x, y)
+                if not (np.isfinite(x_star) and x.min() <= x_star <= x.max()):
+                    # the vertex of the local parabola must lie between its nodes (else the abscissa
+                    # is itself near-stationary, e.g. the free-height tubule's spiral): keep the point
+                    logger.info("%s: %s limit point near point %d: parabola vertex outside its bracket; "
+                                "not refined", setup.case, kind, i)
+                    st = states[i]
+                    out.append(LimitPoint(kind, st.collar_radius, ref.collar_radius - st.collar_radius,
+                                          st.line_load, st.pressure, st.energy, i))
+                    continue
                 try:
                     if kind == "load":
-                        r_star = _vertex(radius[j], load[j])
-                        st = solve_radius(setup, r_star, guess=states[i], tol=tol)
+                        st = solve_radius(setup, float(x_star), guess=states[i], tol=tol)
                     else:
-                        l_star = _vertex(load[j], radius[j])
-                        st = solve_load(setup, l_star, guess=states[i], tol=tol)
+                        st = solve_load(setup, float(x_star), guess=states[i], tol=tol)
                 except (NeckSolveError, np.linalg.LinAlgError) as exc:
                     logger.warning("%s: limit point near point %d not refined: %s", setup.case, i, exc)
                     st = states[i]

@@ -22,6 +22,7 @@ from __future__ import annotations
 import json
 import logging
 import math
+import textwrap
 import time
 from pathlib import Path
 
@@ -159,7 +160,7 @@ def run_case(cfg, run, case: str) -> dict:
     start = time.perf_counter()
     with run.progress(1.0, case) as bar:
         curve = trace_constriction(setup, k.radius_min, points=k.points, tol=k.tol, load_max=k.load_max,
-                                   progress=bar.update_to)
+                                   progress=bar.update_to, height_max=k.height_max)
     elapsed = time.perf_counter() - start
     stiffness = curve.stiffness()
     series = run.series(case)
@@ -193,6 +194,7 @@ def run_case(cfg, run, case: str) -> dict:
             "reference_collar_radius_nm": curve.reference.collar_radius,
             "reference_axial_force_pN": curve.reference.axial_force,
             "final_collar_radius_nm": last.collar_radius, "final_line_load_pN_per_nm": last.line_load,
+            "final_height_nm": last.height, "start_stable": bool(curve.stable[0]),
             "max_line_load_pN_per_nm": float(max(s.line_load for s in curve.states)),
             "limit_points": limits, "folds": bool(any(lp["kind"] == "load" for lp in limits))}
 
@@ -248,6 +250,7 @@ def _series(run_dir: Path, cfg) -> dict:
 
 def plot(run_dir: Path, cfg, figures: bool = True) -> dict:
     """Figures of a run from its CSVs: load, stiffness, energy vs constriction; shapes; profiles."""
+    import numpy as np
     from matplotlib.figure import Figure
 
     run_dir = Path(run_dir)
@@ -258,31 +261,38 @@ def plot(run_dir: Path, cfg, figures: bool = True) -> dict:
     fig_dir = run_dir / "figures"
     fig_dir.mkdir(exist_ok=True)
     series = _series(run_dir, cfg)
-    title = f"{cfg.study.title}\nκ = {cfg.membrane.kappa:g} pN·nm, σ = {cfg.membrane.sigma:g} pN/nm"
+    title = (textwrap.fill(cfg.study.title, 70)
+             + f"\nκ = {cfg.membrane.kappa:g} pN·nm, σ = {cfg.membrane.sigma:g} pN/nm")
 
-    def new(ylabel, name, column, scale=1.0):
+    def new(ylabel, name, column, scale=1.0, robust=False):
         fig = Figure(figsize=(6.0, 4.2), layout="constrained")
         ax = fig.add_subplot()
+        note = "dashed: unstable under force control"
+        if robust:          # stiffness is ±∞ at radius turning points: limit the axis to the bulk
+            values = [v for cols in series.values() for v in cols[column] * scale if math.isfinite(v)]
+            if values:
+                lo, hi = np.percentile(values, [2.0, 98.0])
+                pad = 0.15 * (hi - lo) if hi > lo else 1.0
+                if min(values) < lo - pad or max(values) > hi + pad:
+                    ax.set_ylim(lo - pad, hi + pad)
+                    note += "\naxis clipped: ±∞ at radius turning points"
         for case, cols in series.items():
             color = CASE_COLORS.get(case)
-            first = True
             for x, y, st in _branches(cols["constriction_nm"], cols[column] * scale, cols["stable"] > 0.5):
-                ax.plot(x, y, color=color, ls="-" if st else "--",
-                        label=CASE_LABELS.get(case, case) if first else None)
-                first = False
+                ax.plot(x, y, color=color, ls="-" if st else "--")
+            ax.plot([], [], color=color, ls="-", label=CASE_LABELS.get(case, case))   # legend: solid swatch
             for lp in summary.get("cases", {}).get(case, {}).get("limit_points", []):
                 if column == "line_load_pN_per_nm" and lp["kind"] == "load":
                     ax.plot(lp["constriction_nm"], lp["line_load_pN_per_nm"], "o", color=color, mfc="none")
         ax.set_xlabel("constriction (nm)")
         ax.set_ylabel(ylabel)
-        ax.legend(loc="best", fontsize="small", title="dashed: unstable under force control",
-                  title_fontsize="x-small")
+        ax.legend(loc="best", fontsize="small", title=note, title_fontsize="x-small")
         ax.set_title(title, fontsize="medium")
         fig.savefig(fig_dir / name, dpi=150)
 
     if series:
         new("collar line load P·h (pN/nm)", "load_constriction.png", "line_load_pN_per_nm")
-        new("stiffness d(load)/d(constriction) (pN/nm²)", "stiffness.png", "stiffness_pN_per_nm2")
+        new("stiffness d(load)/d(constriction) (pN/nm²)", "stiffness.png", "stiffness_pN_per_nm2", robust=True)
         new("bending energy (pN·nm)", "bending_energy.png", "bending_energy_pNnm")
         new("energy: bending + tension work + axial work (pN·nm)", "energy.png", "energy_pNnm")
         new("tension work σΔA (pN·nm)", "tension_work.png", "tension_work_pNnm")
@@ -302,23 +312,28 @@ def _plot_shapes(run_dir: Path, cfg, fig_dir: Path, title: str) -> None:
             continue
         fig = Figure(figsize=(11.0, 4.0), layout="constrained")
         ax_shape, ax_h, ax_l = fig.subplots(1, 3)
-        cmap = __import__("matplotlib").colormaps["viridis"]
-        for j, path in enumerate(files):
+        import matplotlib
+        from matplotlib.cm import ScalarMappable
+        from matplotlib.colors import Normalize
+
+        cmap = matplotlib.colormaps["viridis"]
+        index = [int(path.stem.rsplit("_", 1)[1]) for path in files]
+        norm = Normalize(0, max(1, max(index)))
+        for point, path in zip(index, files):
             p = read_csv(path)
-            color = cmap(j / max(1, len(files) - 1))
-            label = path.stem.rsplit("_", 1)[1]
+            color = cmap(norm(point))
             ax_shape.plot(p["r_nm"], p["z_nm"], color=color, lw=1)
             ax_shape.plot(-p["r_nm"], p["z_nm"], color=color, lw=1)
-            ax_h.plot(p["z_nm"], p["H_per_nm"], color=color, lw=1, label=f"point {int(label)}")
-            ax_l.plot(p["z_nm"], p["tension_pN_per_nm"], color=color, lw=1)
+            ax_h.plot(p["s_nm"], p["H_per_nm"], color=color, lw=1)
+            ax_l.plot(p["s_nm"], p["tension_pN_per_nm"], color=color, lw=1)
         ax_shape.set_aspect("equal", adjustable="datalim")
         ax_shape.set_xlabel("r (nm)")
         ax_shape.set_ylabel("z (nm)")
-        ax_h.set_xlabel("z (nm)")
+        ax_h.set_xlabel("arc length s from the first edge (nm)")
         ax_h.set_ylabel("mean curvature H (1/nm)")
         ax_h.axhline(0.0, color="k", lw=0.5)
-        ax_l.set_xlabel("z (nm)")
+        ax_l.set_xlabel("arc length s from the first edge (nm)")
         ax_l.set_ylabel("local tension λ (pN/nm)")
-        ax_h.legend(fontsize="x-small", ncol=2)
+        fig.colorbar(ScalarMappable(norm=norm, cmap=cmap), ax=ax_l, label="curve point (0 = unpinched)")
         fig.suptitle(f"{CASE_LABELS.get(case, case)} — {title}", fontsize="medium")
         fig.savefig(fig_dir / f"shapes_{case}.png", dpi=130)

@@ -9,6 +9,7 @@ hemisphere).  Fold locations pinned below are what the solver finds
 """
 import math
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -183,6 +184,61 @@ def test_folds_whole_tubule(where):
     _check_curve(curve)
     print(f"tubule {where}: {len(curve.limits)} limit points")
     assert [lp.kind for lp in curve.limits] == []
+
+
+# free-height tubule (study Fig. S2): the tip carries the fixed axial force F of the unpinched
+# 100 nm tubule, collar at the base.  What the solver finds (run with -s): the collar load never
+# exceeds 0.0081 pN/nm in magnitude; the base constricts by at most 0.71 nm while the tip rises
+# without bound; limit points (radius nm, load pN/nm): a load minimum (30.8643, -0.0080243), a
+# radius minimum (30.6968, -0.0034015), a load maximum (30.7872, 0.0019709), a radius maximum
+# (30.7941, 0.0017784), spiralling in to the infinitely long tube.  Load folds: radius to 0.05 nm,
+# load to 1e-4 relative (as for the base); radius folds: radius to 1e-4 relative (stationary).
+FREE_BASE = replace(TUBULE["base"], height="free")
+FREE_BASE_LIMITS = [("load", 30.8643, -0.0080243), ("radius", 30.6968, -0.0034015),
+                    ("load", 30.7872, 0.0019709), ("radius", 30.7941, 0.0017784)]
+FREE_HEIGHT_MAX = 250.0            # nm, as in studies/configs/neck_whole_tubule_free.toml
+
+
+def test_free_height_tubule_base_needs_almost_no_load():
+    curve = trace_constriction(FREE_BASE, 5.0, points=100, tol=TOL, height_max=FREE_HEIGHT_MAX)
+    ref, last = curve.reference, curve.states[-1]
+    fixed_ref = unpinched(TUBULE["base"], TOL)
+    for lp in curve.limits:
+        print(f"\nfree tubule base: {lp.kind} limit point: radius {lp.collar_radius:.4f} nm, "
+              f"load {lp.line_load:.7f} pN/nm, energy {lp.energy:.3f} pN nm (near point {lp.index})")
+    # the start: the fixed-height tubule, its axial force now prescribed
+    assert ref.axial_force == pytest.approx(fixed_ref.axial_force, rel=1e-8)
+    assert ref.height == pytest.approx(100.0, rel=1e-6)
+    assert [st.axial_force for st in curve.states] == pytest.approx([ref.axial_force] * len(curve.states), rel=1e-8)
+    # the trace ends because the tip rose to height_max, not because the neck closed
+    assert len(curve.states) >= 100
+    assert last.height >= FREE_HEIGHT_MAX and last.collar_radius > 30.0
+    assert np.all(np.diff([st.height for st in curve.states]) > 0)          # the tip only rises
+    # at fixed force the 100 nm tether is unstable (its force falls with height, dF/dh < 0)
+    assert not curve.stable[0]
+    kinds = [lp.kind for lp in curve.limits]
+    assert kinds == [k for k, _, _ in FREE_BASE_LIMITS]
+    for lp, (kind, radius, load) in zip(curve.limits, FREE_BASE_LIMITS):
+        if kind == "load":
+            assert lp.collar_radius == pytest.approx(radius, abs=0.05)
+            assert lp.line_load == pytest.approx(load, rel=1e-4)
+        else:
+            assert lp.collar_radius == pytest.approx(radius, rel=1e-4)
+    # "almost no pressure": the fixed-height tubule needs > 10x the load at the deepest free constriction
+    r_min = min(st.collar_radius for st in curve.states)
+    fixed = _walk(TUBULE["base"], np.linspace(fixed_ref.collar_radius, r_min, 5)[1:])
+    max_free = float(np.max(np.abs(curve.line_load)))
+    print(f"\nfree: max |load| {max_free:.5f} pN/nm, deepest radius {r_min:.4f} nm; fixed height there: "
+          f"{fixed.line_load:.5f} pN/nm; tip at {last.height:.1f} nm")
+    assert fixed.line_load > 10 * max_free
+    # the mechanism: the radial collar force lowers the tension of the tube above it (λ' = −f·a_s)
+    # until the tube's own force 2π√(2λκ) equals the prescribed F; then the tube lengthens freely.
+    # At a finite height (250 nm) the mid-tube tension is within 10 % of that drop (measured 7 %).
+    lam_star = ref.axial_force ** 2 / (8 * math.pi ** 2 * KAPPA)
+    mid = int(np.argmin(np.abs(last.z - 0.5 * last.height)))
+    drop, predicted = SIGMA - last.tension[mid], SIGMA - lam_star
+    print(f"tube tension drop {drop:.6f} pN/nm, predicted {predicted:.6f}")
+    assert drop == pytest.approx(predicted, rel=0.1)
 
 
 # --------------------------------------------------------------------------
