@@ -1038,7 +1038,9 @@ def _limit_points(setup: NeckSetup, states: List[NeckState], ref: NeckState, tol
                 x = radius[j] if kind == "load" else load[j]
                 y = load[j] if kind == "load" else radius[j]
                 with np.errstate(all="ignore"), warnings.catch_warnings():
-                    warnings.simplefilter("ignore", np.RankWarning)
+                    # polyfit's RankWarning (np.RankWarning in numpy 1.x,
+                    # np.exceptions.RankWarning in 2.x): a flat bracket is handled below
+                    warnings.simplefilter("ignore")
                     x_star = _vertex(x, y)
                 if not (np.isfinite(x_star) and x.min() <= x_star <= x.max()):
                     # the vertex of the local parabola must lie between its nodes (else the abscissa
