@@ -168,7 +168,7 @@ def _markdown(command, height, cold, results) -> str:
         "quadrature 6, adaptive steps from 0.5 nm). Error: (F_3D − F_axisym)/F_axisym at each "
         "converged step's height; reference = solvers.axisym (traction edge, tol 1e-8).", "",
         f"Setup with an empty JIT cache (fresh process, first mesh): {cold:.1f} s.", "",
-        "| mesh_size : hole (nm) | dofs | setup warm (s) | run (s) | steps | Newton its | max |err| | err at last h | last h (nm) | F (pN) |",
+        "| mesh_size : hole (nm) | dofs | setup warm (s) | run (s) | steps | Newton its (steps; relaxation passes not counted) | max |err| | err at last h | last h (nm) | F (pN) |",
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in results:

@@ -54,7 +54,7 @@ from constrict import compat
 from constrict.surface_io import write_quadratic_surface
 from geometry import charts, surfaces
 from solvers.loadstepping import ContinuationError, StepControl, step_load
-from solvers.newton import NewtonSolver, assemble_scalar, default_options
+from solvers.newton import NewtonResult, NewtonSolver, assemble_scalar, default_options
 from weakforms import helfrich as hf
 
 log = logging.getLogger(__name__)
@@ -309,8 +309,6 @@ class TubePulling3D:
         f0/ℓ = 2π√(2σκ)/√(κ/2σ) = 4πσ. Converged when |g| < 1e-7·max(F, 1 pN)
         (the reaction's round-off is ~1e-8 pN); fails after 8 secant updates.
         """
-        from solvers.newton import NewtonResult
-
         self.secant_updates = 0
 
         start = self.save()
