@@ -211,49 +211,53 @@ def cmd_plot(args, out) -> int:
 
 
 def cmd_run(args, out, logs: _LoggingSetup) -> int:
-    from constrict.rundir import Run, RunDirError, choose_run_path
+    from constrict.rundir import Run, RunDirError, RunInterrupted, choose_run_path, interrupts_raise
 
     cfg = load_config(args.config, args.overrides)  # every check before anything is created
     driver = _driver(cfg)
     comm = _comm()
-    path = error = None
-    if comm is None or comm.rank == 0:
-        try:
-            path = choose_run_path(cfg.name, args.outdir)
-        except RunDirError as exc:
-            error = str(exc)
-    if comm is not None and comm.size > 1:
-        path, error = comm.bcast((path, error), root=0)
-    if error:
-        raise UsageError(error)
+    # SIGINT/SIGTERM raise RunInterrupted from here on (also while choosing the path): the
+    # run is recorded as interrupted, the drivers write what they can, exit status 128 + signal
+    with interrupts_raise():
+        path = error = None
+        if comm is None or comm.rank == 0:
+            try:
+                path = choose_run_path(cfg.name, args.outdir)
+            except RunDirError as exc:
+                error = str(exc)
+        if comm is not None and comm.size > 1:
+            path, error = comm.bcast((path, error), root=0)
+        if error:
+            raise UsageError(error)
 
-    run = Run(path, cfg, show_progress=args.verbosity >= 0, comm=comm)
-    try:
-        run.create()
-    except OSError as exc:
-        raise UsageError(f"{run.path}: cannot create the run directory: {exc.strerror or exc}") from None
-    logs.add_file(run.path / "run.log")
-    logger.info("run directory %s (config %s, %d MPI process%s)", run.path, cfg.name, run.size,
-                "es" if run.size > 1 else "")
-    try:
-        summary = driver.run(cfg, run)
-    except KeyboardInterrupt:
-        logger.error("interrupted", extra={"file_only": True})
-        if run.is_root:
-            print("constrict: interrupted", file=sys.stderr)
-        run.finish("interrupted", error="KeyboardInterrupt")
-        return 130
-    except Exception as exc:  # noqa: BLE001 - recorded in metadata.json, traceback in run.log
-        message = f"{type(exc).__name__}: {exc}" if not str(exc) else str(exc)
-        # stderr gets the one-line error below; run.log the traceback
-        logger.error("run failed: %s", message, exc_info=True, extra={"file_only": True})
-        run.finish("failed", error=message)
-        if run.is_root:
-            _print_locations(run, cfg, out)
-            print(f"constrict: error: run failed: {message.splitlines()[0] if message else ''} "
-                  f"(see {run.path / 'run.log'})", file=sys.stderr)
-        return 1
-    run.finish("ok")
+        run = Run(path, cfg, show_progress=args.verbosity >= 0, comm=comm)
+        try:
+            try:
+                run.create()
+            except OSError as exc:
+                raise UsageError(f"{run.path}: cannot create the run directory: {exc.strerror or exc}") from None
+            logs.add_file(run.path / "run.log")
+            logger.info("run directory %s (config %s, %d MPI process%s)", run.path, cfg.name, run.size,
+                        "es" if run.size > 1 else "")
+            try:
+                summary = driver.run(cfg, run)
+            except (RunInterrupted, KeyboardInterrupt):
+                raise
+            except Exception as exc:  # noqa: BLE001 - recorded in metadata.json, traceback in run.log
+                if _pending_signal() is not None:  # a library turned the interrupt into an error
+                    raise RunInterrupted(_pending_signal()) from exc
+                message = f"{type(exc).__name__}: {exc}" if not str(exc) else str(exc)
+                # stderr gets the one-line error below; run.log the traceback
+                logger.error("run failed: %s", message, exc_info=True, extra={"file_only": True})
+                run.finish("failed", error=message)
+                if run.is_root:
+                    _print_locations(run, cfg, out)
+                    print(f"constrict: error: run failed: {message.splitlines()[0] if message else ''} "
+                          f"(see {run.path / 'run.log'})", file=sys.stderr)
+                return 1
+            run.finish("ok")
+        except (RunInterrupted, KeyboardInterrupt) as exc:
+            return _interrupted(run, cfg, exc, out)
     if run.is_root:
         _print_locations(run, cfg, out)
         if isinstance(summary, dict) and summary.get("models"):
@@ -262,6 +266,40 @@ def cmd_run(args, out, logs: _LoggingSetup) -> int:
                       f"= {s['final_force_over_plateau']:.3f} f0 (f0 = {summary['plateau_force_pN']:.4g} pN)",
                       file=out)
     return 0
+
+
+def _pending_signal():
+    from constrict.rundir import pending_interrupt
+
+    return pending_interrupt()
+
+
+def _interrupted(run, cfg, exc: BaseException, out) -> int:
+    """Record an interrupted run (metadata, log, stderr); return 128 + the signal number."""
+    import signal
+
+    signum = getattr(exc, "signum", None) or _pending_signal() or int(signal.SIGINT)
+    name = signal.Signals(signum).name
+    # a second signal while the metadata is written must not leave it half-done
+    saved = {s: signal.signal(s, signal.SIG_IGN) for s in (signal.SIGINT, signal.SIGTERM)} if _main_thread() else {}
+    try:
+        logger.error("interrupted by %s", name, extra={"file_only": True})
+        if run.metadata:  # created: record it (else nothing was written yet)
+            run.finish("interrupted", error=f"interrupted by {name}", signal=name)
+        if run.is_root:
+            _print_locations(run, cfg, out)
+            print(f"constrict: interrupted by {name} (run directory {run.path}, status \"interrupted\")",
+                  file=sys.stderr)
+    finally:
+        for s, previous in saved.items():
+            signal.signal(s, previous)
+    return 128 + signum
+
+
+def _main_thread() -> bool:
+    import threading
+
+    return threading.current_thread() is threading.main_thread()
 
 
 def _print_locations(run, cfg, out) -> None:

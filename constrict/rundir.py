@@ -25,6 +25,7 @@ import logging
 import math
 import os
 import platform
+import signal
 import socket
 import subprocess
 import sys
@@ -34,7 +35,8 @@ from typing import Any, Iterator, Mapping
 
 from constrict.config import dump_toml
 
-__all__ = ["Run", "SeriesWriter", "Progress", "choose_run_path", "git_info", "RunDirError"]
+__all__ = ["Run", "SeriesWriter", "Progress", "choose_run_path", "git_info", "RunDirError", "RunInterrupted",
+           "interrupts_raise", "pending_interrupt"]
 
 logger = logging.getLogger(__name__)
 
@@ -59,24 +61,118 @@ def _now() -> _dt.datetime:
 
 
 def choose_run_path(config_name: str, outdir: str | Path | None = None, base: str | Path = "runs") -> Path:
-    """The directory a run will use, checked but not created.
+    """The directory a run will use, created here (empty) so no other run can take it.
 
     ``outdir`` must not exist or be an empty directory. Without it the path is
-    ``base/<config_name>-<YYYYmmdd-HHMMSS>`` with a ``-2``, ``-3``... suffix
-    if that exists already.
+    ``base/<config_name>-<YYYYmmdd-HHMMSS>`` with a ``-2``, ``-3``... suffix if
+    that exists already; the directory is made with ``mkdir(exist_ok=False)``,
+    so two runs started in the same second never share one (the loser of the
+    race takes the next suffix).
     """
     if outdir is not None:
         path = Path(outdir)
         if path.exists() and (not path.is_dir() or any(path.iterdir())):
             raise RunDirError(f"--outdir {path}: exists and is not an empty directory")
+        try:
+            path.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise RunDirError(f"--outdir {path}: cannot create the directory: {exc.strerror or exc}") from None
         return path
     stamp = _now().strftime("%Y%m%d-%H%M%S")
-    path = Path(base) / f"{config_name}-{stamp}"
-    n = 2
-    while path.exists():
-        path = Path(base) / f"{config_name}-{stamp}-{n}"
-        n += 1
-    return path
+    base = Path(base)
+    try:
+        base.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise RunDirError(f"{base}: cannot create the runs directory: {exc.strerror or exc}") from None
+    for n in range(1, 10000):
+        path = base / (f"{config_name}-{stamp}" if n == 1 else f"{config_name}-{stamp}-{n}")
+        try:
+            path.mkdir(exist_ok=False)
+        except FileExistsError:
+            continue
+        except OSError as exc:
+            raise RunDirError(f"{path}: cannot create the run directory: {exc.strerror or exc}") from None
+        return path
+    raise RunDirError(f"{base}: no free run directory name {config_name}-{stamp}-N")  # pragma: no cover
+
+
+# ---------------------------------------------------------------------------
+# Interrupts: SIGINT / SIGTERM become an exception the drivers cannot swallow
+# ---------------------------------------------------------------------------
+class RunInterrupted(BaseException):
+    """The run was stopped by a signal (SIGINT: Ctrl-C; SIGTERM: timeout, a batch scheduler, docker stop).
+
+    A ``BaseException`` (like ``KeyboardInterrupt``), so the drivers' per-model
+    ``except Exception`` handlers do not take it for a model failure.
+    ``exit_status`` is the shell convention 128 + signal number (130, 143).
+    """
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = int(signum)
+
+    @property
+    def signame(self) -> str:
+        try:
+            return signal.Signals(self.signum).name
+        except ValueError:  # pragma: no cover
+            return f"signal {self.signum}"
+
+    @property
+    def exit_status(self) -> int:
+        return 128 + self.signum
+
+    def __str__(self) -> str:
+        return f"interrupted by {self.signame}"
+
+
+_PENDING: list[int] = []  # signals received inside interrupts_raise(), first first
+
+
+def pending_interrupt() -> int | None:
+    """The signal number that interrupted the run, if one did (also when a library swallowed the exception)."""
+    return _PENDING[0] if _PENDING else None
+
+
+@contextlib.contextmanager
+def signal_handlers_kept(signals: tuple[int, ...] = (signal.SIGINT, signal.SIGTERM)) -> Iterator[None]:
+    """Put the Python handlers of ``signals`` back after the block (``import gmsh`` sets SIGINT to SIG_DFL)."""
+    saved = {sig: signal.getsignal(sig) for sig in signals}
+    try:
+        yield
+    finally:
+        for sig, handler in saved.items():
+            if handler is not None:
+                try:
+                    signal.signal(sig, handler)
+                except ValueError:  # not the main thread
+                    pass
+
+
+@contextlib.contextmanager
+def interrupts_raise(signals: tuple[int, ...] = (signal.SIGINT, signal.SIGTERM)) -> Iterator[None]:
+    """Within the block, each of ``signals`` raises :class:`RunInterrupted`; the previous handlers come back after.
+
+    Outside the main thread (where Python cannot set handlers) this does nothing.
+    """
+    def handler(signum, frame):  # noqa: ARG001 - signal API
+        _PENDING.append(signum)
+        raise RunInterrupted(signum)
+
+    _PENDING.clear()
+    saved = {}
+    try:
+        for sig in signals:
+            saved[sig] = signal.signal(sig, handler)
+    except ValueError:  # not the main thread
+        for sig, previous in saved.items():
+            signal.signal(sig, previous)
+        saved = {}
+    try:
+        yield
+    finally:
+        for sig, previous in saved.items():
+            signal.signal(sig, previous if previous is not None else signal.SIG_DFL)
 
 
 def git_info(root: Path = REPO_ROOT) -> dict[str, Any]:
@@ -202,7 +298,7 @@ class Run:
     def create(self) -> None:
         """Create the directory and write config.toml and metadata.json (status "running")."""
         if self.is_root:
-            self.path.mkdir(parents=True, exist_ok=True)
+            self.path.mkdir(parents=True, exist_ok=True)  # made by choose_run_path already (atomically)
             (self.path / "config.toml").write_text(dump_toml(
                 self.config, header=f"Resolved config of run {self.path.name} (config '{self.config.name}');\n"
                                     f"re-run with: constrict run {self.path / 'config.toml'}"))
@@ -225,12 +321,14 @@ class Run:
             "platform": platform.platform(),
             "hostname": socket.gethostname(),
             "mpi_size": self.size,
+            "pid": os.getpid(),
             "argv": sys.argv,
         }
-        try:  # lazily: importing compat imports dolfinx
+        try:  # lazily: importing compat imports dolfinx; versions() imports gmsh, which resets SIGINT
             from constrict.compat import versions
 
-            meta["versions"] = versions()
+            with signal_handlers_kept():
+                meta["versions"] = versions()
         except Exception as exc:  # noqa: BLE001 - metadata must never stop a run
             meta["versions"] = {"error": f"{type(exc).__name__}: {exc}"}
         try:

@@ -51,13 +51,32 @@ _GMSH_READY = False
 
 
 def _gmsh_session():
-    """Initialise gmsh once per process (gmsh 4.8 has no ``isInitialized``) and silence it."""
-    global _GMSH_READY
-    import gmsh
+    """Initialise gmsh once per process (gmsh 4.8 has no ``isInitialized``) and silence it.
 
-    if not _GMSH_READY:
-        gmsh.initialize()
-        _GMSH_READY = True
+    ``import gmsh`` sets SIGINT to SIG_DFL and ``gmsh.initialize()`` may install
+    its own handlers: the Python handlers in place before (e.g. the CLI's, which
+    record an interrupted run) are saved first and put back after.
+    """
+    import signal
+
+    global _GMSH_READY
+    saved = {}
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        handler = signal.getsignal(sig)
+        if handler is not None:  # None: set from C, not restorable from Python
+            saved[sig] = handler
+    try:
+        import gmsh
+
+        if not _GMSH_READY:
+            gmsh.initialize()
+            _GMSH_READY = True
+    finally:
+        for sig, handler in saved.items():  # always re-set: a C-level handler is invisible to getsignal
+            try:
+                signal.signal(sig, handler)
+            except ValueError:  # not the main thread: Python cannot set handlers there
+                pass
     gmsh.option.setNumber("General.Terminal", 0)
     gmsh.option.setNumber("General.Verbosity", 0)
     return gmsh

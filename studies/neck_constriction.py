@@ -200,22 +200,44 @@ def run_case(cfg, run, case: str) -> dict:
 
 
 def run(cfg, run) -> dict:
-    """Trace every case; a failing case does not stop the others (the run fails at the end)."""
+    """Trace every case; a failing case does not stop the others (the run fails at the end).
+
+    An interrupt (``RunInterrupted`` from SIGINT/SIGTERM, or ``KeyboardInterrupt``)
+    stops the cases; the summary and figures of the cases done are still written,
+    then it is re-raised.
+    """
+    from constrict.rundir import RunInterrupted, pending_interrupt
+
     m = cfg.membrane
     run.log.info("neck constriction: κ = %g pN·nm (standard; the study's %g), σ = %g pN/nm, collar %g nm (%s)",
                  m.kappa, 2 * m.kappa, m.sigma, cfg.collar.height, cfg.collar.direction)
     failures, cases = [], {}
+    interrupt: BaseException | None = None
     for case in cfg.study.cases:
         try:
             cases[case] = run_case(cfg, run, case)
         except Exception as exc:  # noqa: BLE001 - recorded, the other cases still run
             run.log.error("case %s failed: %s", case, exc, exc_info=run.log.isEnabledFor(logging.DEBUG))
             failures.append(f"{case}: {exc}")
+        except BaseException as exc:  # RunInterrupted, KeyboardInterrupt: stop, write what we have
+            run.log.warning("case %s: %s; writing the partial results", case, str(exc) or type(exc).__name__)
+            interrupt = exc
+        if interrupt is None and pending_interrupt() is not None:  # a library turned it into an error
+            interrupt = RunInterrupted(pending_interrupt())
+        if interrupt is not None:
+            break
     summary = {"cases": cases}
     if run.is_root:
         (run.path / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
         if cfg.output.figures:
-            plot(run.path, cfg)
+            try:
+                plot(run.path, cfg)
+            except Exception as exc:  # noqa: BLE001 - after an interrupt the outputs may be partial
+                if interrupt is None:
+                    raise
+                run.log.error("figures after the interrupt failed: %s", exc)
+    if interrupt is not None:
+        raise interrupt
     if failures:
         raise CaseFailed("; ".join(failures))
     return summary

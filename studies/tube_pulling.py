@@ -26,6 +26,7 @@ radius R0 = √(κ/2σ) (Derényi, Jülicher, Prost, PRL 2002; study SI).
 """
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
 from pathlib import Path
@@ -72,6 +73,17 @@ def _write_profile(run, state) -> None:
         writer.close()
 
 
+@contextlib.contextmanager
+def _keep_last_profile(run, states: list):
+    """If the block is interrupted (SIGINT/SIGTERM) or fails unexpectedly, write the last converged profile."""
+    try:
+        yield
+    except BaseException as exc:
+        if states and not isinstance(exc, ModelFailed):
+            _write_profile(run, states[-1])
+        raise
+
+
 def run_axisym(cfg, run) -> None:
     """The axisymmetric shape equations along the loading path of ``cfg.loading``."""
     from solvers import axisym
@@ -92,7 +104,7 @@ def run_axisym(cfg, run) -> None:
     else:
         n = cfg.axisym.points
         state = None
-        with run.progress(load.force_max, "axisym (force control)") as bar:
+        with run.progress(load.force_max, "axisym (force control)") as bar, _keep_last_profile(run, states):
             for i in range(1, n + 1):
                 force = load.force_max * i / n
                 try:
@@ -196,14 +208,20 @@ def run(cfg, run) -> dict:
     """Run every model of ``cfg.study.models``; figures and summary from what was written.
 
     A failing model does not stop the others; the run fails (``ModelFailed``)
-    at the end if any did, after figures and summary are written.
+    at the end if any did, after figures and summary are written. An interrupt
+    (``RunInterrupted`` from SIGINT/SIGTERM, or ``KeyboardInterrupt``) stops the
+    models, then the partial 3D profile, the summary and the figures are still
+    written from what is on disk and the interrupt is re-raised.
     """
+    from constrict.rundir import pending_interrupt
+
     m = cfg.membrane
     run.log.info("tube pulling: κ = %g pN·nm, σ = %g pN/nm, patch %g nm, hole %g nm, edge %s; "
                  "f0 = %.4f pN, R0 = %.4g nm", m.kappa, m.sigma, cfg.geometry.patch_radius,
                  cfg.geometry.hole_radius, cfg.geometry.edge, plateau_force(m.kappa, m.sigma),
                  plateau_radius(m.kappa, m.sigma))
     failures = []
+    interrupt: BaseException | None = None
     for model in cfg.study.models:
         run.log.info("model %s: start", model)
         try:
@@ -211,15 +229,43 @@ def run(cfg, run) -> dict:
         except Exception as exc:  # noqa: BLE001 - recorded, the other models still run
             run.log.error("model %s failed: %s", model, exc, exc_info=run.log.isEnabledFor(logging.DEBUG))
             failures.append(f"{model}: {exc}" if not str(exc).startswith(f"{model}:") else str(exc))
+        except BaseException as exc:  # RunInterrupted, KeyboardInterrupt: stop, write what we have
+            run.log.warning("model %s: %s; writing the partial results", model, str(exc) or type(exc).__name__)
+            interrupt = exc
         finally:
             series = run.series(model)
             series.close()
+        if interrupt is None and pending_interrupt() is not None:  # a library turned it into an error
+            from constrict.rundir import RunInterrupted
+
+            interrupt = RunInterrupted(pending_interrupt())
+        if interrupt is not None:
+            break
     summary = {}
     if run.is_root:
-        summary = plot(run.path, cfg, figures=cfg.output.figures)
+        if interrupt is not None:
+            _write_partial_3d_profile(run)
+        try:
+            summary = plot(run.path, cfg, figures=cfg.output.figures)
+        except Exception as exc:  # noqa: BLE001 - after an interrupt the CSVs may be partial
+            if interrupt is None:
+                raise
+            run.log.error("figures after the interrupt failed: %s", exc)
+    if interrupt is not None:
+        raise interrupt
     if failures:
         raise ModelFailed("; ".join(failures))
     return summary
+
+
+def _write_partial_3d_profile(run) -> None:
+    """After an interrupt: profile_3d.csv from the last surface file written, if run_3d did not write it."""
+    fields = run.path / "fields"
+    if (run.path / "profile_3d.csv").exists() or not fields.is_dir():
+        return
+    surfaces = sorted(fields.glob("surface_*.vtu"))
+    if surfaces:
+        _write_3d_profile(run, surfaces[-1])
 
 
 def summarize(run_dir: Path, cfg) -> dict:
