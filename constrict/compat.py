@@ -100,10 +100,21 @@ def cell_dofs(V) -> np.ndarray:
 
 
 def model_to_mesh(gmsh_model, comm, rank: int = 0, gdim: int = 2):
-    """Convert the current gmsh model to (mesh, cell_tags, facet_tags)."""
+    """Convert the current gmsh model to (mesh, cell_tags, facet_tags), distributed over ``comm``.
+
+    Cells are ghosted across shared facets, so interior-facet integrals (the
+    C0 interior penalty, ``dS``) see both sides of every facet on a process
+    boundary: dolfinx 0.5 does this by default, 0.9 ghosts nothing unless told.
+    """
     from dolfinx.io import gmshio
 
-    out = gmshio.model_to_mesh(gmsh_model, comm, rank, gdim=gdim)
+    if LEGACY or comm.size == 1:
+        out = gmshio.model_to_mesh(gmsh_model, comm, rank, gdim=gdim)
+    else:
+        import dolfinx.mesh
+
+        partitioner = dolfinx.mesh.create_cell_partitioner(dolfinx.mesh.GhostMode.shared_facet)
+        out = gmshio.model_to_mesh(gmsh_model, comm, rank, gdim=gdim, partitioner=partitioner)
     if isinstance(out, tuple):
         return out[0], out[1], out[2]
     return out.mesh, out.cell_tags, out.facet_tags  # dolfinx >= 0.10

@@ -78,10 +78,14 @@ def step_load(problem: SteppedProblem, start: float, stop: float,
             continue
         failures += 1
         problem.restore(history[-1][1])
-        dt *= control.cut
-        log.info("step to %.6g failed (%s); retrying with step %.3g", t_new,
-                 getattr(result, "reason_name", "diverged"), dt)
-        if failures >= control.max_failures or dt < control.min_step:
+        reason = getattr(result, "reason_name", "diverged")
+        log.info("step to %.6g failed (%s); retrying with step %.3g", t_new, reason, dt * control.cut)
+        if failures >= control.max_failures:
             raise ContinuationError(
-                f"continuation stopped at load {t:.6g} (target {stop:.6g}): "
-                f"{failures} consecutive Newton failures, last step {dt / control.cut:.3g}")
+                f"continuation stopped at load {t:.6g} (target {stop:.6g}): {failures} consecutive "
+                f"failed steps (max_failures); the last, to {t_new:.6g}, failed: {reason}")
+        if dt * control.cut < control.min_step:
+            raise ContinuationError(
+                f"continuation stopped at load {t:.6g} (target {stop:.6g}): the step to {t_new:.6g} "
+                f"failed ({reason}) and a shorter one would be below min_step = {control.min_step:.3g}")
+        dt *= control.cut

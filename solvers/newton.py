@@ -2,9 +2,16 @@
 
 One matrix and one vector are created for the whole run and reused (the
 symbolic factorisation of the direct solver is kept between iterations and
-continuation steps). The PETSc options go under a per-problem prefix, so a
-user can add e.g. ``-pull3d_snes_monitor`` on the command line or through
-``PETSC_OPTIONS``.
+continuation steps).
+
+PETSc options. Every problem kind has one stable prefix (``pull3d_`` for the
+3D tube pulling), so a user can steer its solver through ``PETSC_OPTIONS``,
+e.g. ``PETSC_OPTIONS="-pull3d_snes_max_it 5 -pull3d_snes_monitor"``. The
+project's defaults (:func:`default_options`) are put into PETSc's global
+options database only for the options the user has not set, and only while
+this solver reads them (construction and each solve: MUMPS reads its ICNTL
+options at the factorisation); they are removed afterwards, so a user's
+option always wins and nothing of the project lingers in the database.
 
 Every solve reports the SNES converged reason; a negative reason (diverged,
 line-search failure, maximum iterations) is a failure that the caller must
@@ -12,6 +19,7 @@ handle (cut the step back), never an accepted state.
 """
 from __future__ import annotations
 
+import contextlib
 import logging
 from dataclasses import dataclass
 
@@ -32,9 +40,13 @@ class NewtonResult:
     iterations: int
     reason: int
     residual_norm: float
+    failure: str = ""   # what failed, when it was not the SNES solve itself (a relaxation pass, the secant)
 
     @property
     def reason_name(self) -> str:
+        """What ended the solve: the failure text if set, else SNES's converged reason."""
+        if self.failure:
+            return self.failure
         names = {v: k for k, v in vars(PETSc.SNES.ConvergedReason).items() if isinstance(v, int)}
         return names.get(self.reason, str(self.reason))
 
@@ -86,17 +98,35 @@ class NewtonSolver:
         self.w = w
         self.bcs = bcs
         self.prefix = prefix
+        self.defaults = dict(default_options() if options is None else options)
         self.vector = fem_petsc.create_vector(residual)
         self.matrix = fem_petsc.create_matrix(jacobian)
         self.snes = PETSc.SNES().create(w.function_space.mesh.comm)
         self.snes.setOptionsPrefix(prefix)
-        opts = PETSc.Options()
-        for key, value in (options or default_options()).items():
-            opts[prefix + key] = value
-        self.snes.setFromOptions()
+        with self.project_defaults():
+            self.snes.setFromOptions()
         self.snes.setFunction(self._assemble_residual, self.vector)
         self.snes.setJacobian(self._assemble_jacobian, self.matrix)
         self._x = compat.petsc_vec(w).duplicate()
+
+    @contextlib.contextmanager
+    def project_defaults(self):
+        """The project's defaults in PETSc's options database where the user set nothing, for the block.
+
+        Collective: every rank sees the same options (PETSC_OPTIONS reaches all of them).
+        """
+        opts = PETSc.Options()
+        added = []
+        for key, value in self.defaults.items():
+            name = self.prefix + key
+            if not opts.hasName(name):
+                opts[name] = value
+                added.append(name)
+        try:
+            yield
+        finally:
+            for name in added:
+                opts.delValue(name)
 
     def _sync(self, x):
         x.copy(compat.petsc_vec(self.w))
@@ -121,7 +151,8 @@ class NewtonSolver:
     def solve(self) -> NewtonResult:
         """Solve from the current value of ``w``; ``w`` holds the last iterate afterwards."""
         compat.petsc_vec(self.w).copy(self._x)
-        self.snes.solve(None, self._x)
+        with self.project_defaults():
+            self.snes.solve(None, self._x)
         self._sync(self._x)
         reason = self.snes.getConvergedReason()
         result = NewtonResult(reason > 0, self.snes.getIterationNumber(), reason,
@@ -141,7 +172,8 @@ class NewtonSolver:
         self.snes.setTolerances(max_it=1)
         try:
             compat.petsc_vec(self.w).copy(self._x)
-            self.snes.solve(None, self._x)
+            with self.project_defaults():
+                self.snes.solve(None, self._x)
             self._sync(self._x)
         finally:
             self.snes.setTolerances(rtol=rtol, atol=atol, stol=stol, max_it=max_it)

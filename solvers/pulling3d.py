@@ -40,8 +40,6 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
-from dataclasses import dataclass
-from pathlib import Path
 from typing import Iterator
 
 import numpy as np
@@ -51,7 +49,7 @@ import dolfinx.fem.petsc as fem_petsc
 from petsc4py import PETSc
 
 from constrict import compat
-from constrict.surface_io import write_quadratic_surface
+from constrict.fields import Surface, gather_p2_surface
 from geometry import charts, surfaces
 from solvers.loadstepping import ContinuationError, StepControl, step_load
 from solvers.newton import NewtonResult, NewtonSolver, assemble_scalar, default_options
@@ -59,7 +57,10 @@ from weakforms import helfrich as hf
 
 log = logging.getLogger(__name__)
 
-__all__ = ["TubePulling3D", "ContinuationError"]
+__all__ = ["TubePulling3D", "ContinuationError", "PETSC_PREFIX"]
+
+#: PETSc options prefix of the 3D pulling solver: PETSC_OPTIONS="-pull3d_snes_monitor" etc.
+PETSC_PREFIX = "pull3d_"
 
 
 class TubePulling3D:
@@ -87,6 +88,7 @@ class TubePulling3D:
         # moved to the solution (the force the stabilisation still carried), per step.
         self.residual_norms = (0.0, 0.0)
         self._last_relax_norm = 0.0
+        self._relax_failure = ""
         self.comm = comm or MPI.COMM_WORLD
         self.sigma_value = float(membrane.sigma)
         self.patch_radius = float(geometry.patch_radius)
@@ -127,7 +129,7 @@ class TubePulling3D:
         opts = default_options(fem_options.newton_rtol, fem_options.newton_atol,
                                fem_options.newton_max_it)
         self.solver = NewtonSolver(self.residual_form, self.jacobian_form, self.w, self.bcs,
-                                   prefix=f"pull3d_{id(self)}_", options=opts)
+                                   prefix=PETSC_PREFIX, options=opts)
         # Reference values of the discrete (polygonal) chart, so that the flat state
         # has exactly zero area error and zero tension work.
         self.reference_area = assemble_scalar(self.scalar_forms["area"])
@@ -198,6 +200,10 @@ class TubePulling3D:
             bcs.append(fem.dirichletbc(zero, dofs, sub.sub(comp)))
         self.hole_z_dofs = fem.locate_dofs_topological(sub.sub(2), fdim, inner)
         bcs.append(fem.dirichletbc(self.height, self.hole_z_dofs, sub.sub(2)))
+        # the hole's z-dofs this process owns (locate_dofs_topological returns ghosts too):
+        # each dof of the reaction is summed once, on its owner, then over all processes
+        owned = self.W.dofmap.index_map.size_local * self.W.dofmap.index_map_bs
+        self.owned_hole_z_dofs = self.hole_z_dofs[self.hole_z_dofs < owned]
         outer_z = fem.locate_dofs_topological(sub.sub(2), fdim, outer)
         bcs.append(fem.dirichletbc(zero, outer_z, sub.sub(2)))
         self.bcs = bcs
@@ -208,12 +214,14 @@ class TubePulling3D:
         return self.W.dofmap.index_map.size_global * self.W.dofmap.index_map_bs
 
     def reaction_force(self) -> float:
-        """Axial force on the hole edge (pN): Σ of ∂Π_int/∂u_z over the hole's z-dofs."""
+        """Axial force on the hole edge (pN): Σ of ∂Π_int/∂u_z over the hole's z-dofs (all processes)."""
+        from mpi4py import MPI
+
         b = fem_petsc.assemble_vector(self.residual_form)
         b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
-        value = float(np.sum(b.array[self.hole_z_dofs]))
+        local = float(np.sum(b.array[self.owned_hole_z_dofs]))   # b.array: the owned entries
         b.destroy()
-        return value
+        return self.comm.allreduce(local, op=MPI.SUM)
 
     def tip_height(self) -> float:
         """Mean height of the hole edge (nm)."""
@@ -280,7 +288,7 @@ class TubePulling3D:
         if result.converged:
             self.relax_iterations = self.relax(self.relax_passes)
             if self.relax_iterations is None:
-                return dataclasses.replace(result, converged=False)
+                return dataclasses.replace(result, converged=False, failure=self._relax_failure)
             self.residual_norms = (result.residual_norm if self.relax_passes == 0
                                    else self._last_relax_norm, self.solver.residual_norm())
         return result
@@ -340,9 +348,10 @@ class TubePulling3D:
             if hb == ha or fb == fa:
                 break
             h = hb + (force - fb) * (hb - ha) / (fb - fa)
-        log.info("force control: no ring height with F = %.6g pN after %d secant updates",
-                 force, len(points) - 1)
-        return NewtonResult(False, total, 0, float("nan"))
+        failure = (f"force control: no ring height with F = {force:.6g} pN after "
+                   f"{len(points) - 1} secant updates")
+        log.info("%s", failure)
+        return NewtonResult(False, total, 0, float("nan"), failure=failure)
 
     def relax(self, passes: int) -> int:
         """Remove the shear-stabilisation bias of a converged state (same load).
@@ -361,7 +370,8 @@ class TubePulling3D:
         for k in range(passes):
             result = self.solver.solve()
             if not result.converged:
-                log.info("shear relaxation pass %d did not converge (%s)", k + 1, result.reason_name)
+                self._relax_failure = f"shear relaxation pass {k + 1}: {result.reason_name}"
+                log.info("%s", self._relax_failure)
                 return None
             total += result.iterations
             self._last_relax_norm = result.residual_norm
@@ -369,11 +379,22 @@ class TubePulling3D:
         return total
 
     # ---------------------------------------------------------------- output
-    def write_fields(self, path: Path, step: int | None = None) -> None:
-        """Write the current surface (P2 triangles) with u, λ and cellwise H to ``path`` (.vtu)."""
+    def surface(self) -> Surface | None:
+        """The current surface on rank 0 (``None`` elsewhere; collective), for the field writer.
+
+        Quadratic triangles at the P2 nodes of the deformed surface X0 + u; point
+        fields ``tension_pN_per_nm`` (λ, P1, linear along each edge) and cell field
+        ``mean_curvature_per_nm`` (∫_T H dA / ∫_T dA). ``displacement_nm`` is added
+        by the writer from :meth:`reference_surface`.
+        """
+        return self._surface(self.X0.x.array.reshape(-1, 3) + self.w.x.array[self.map_u].reshape(-1, 3))
+
+    def reference_surface(self) -> Surface | None:
+        """The reference (flat) surface, same layout as :meth:`surface`."""
+        return self._surface(self.X0.x.array.reshape(-1, 3))
+
+    def _surface(self, points: np.ndarray) -> Surface | None:
         cells = compat.cell_dofs(self.V_u)
-        u = self.w.x.array[self.map_u].reshape(-1, 3)
-        points = self.X0.x.array.reshape(-1, 3) + u
         lam_p1 = self.w.x.array[self.map_l]
         lam = np.empty(points.shape[0])
         p1_cells = compat.cell_dofs(self.V_l)
@@ -381,8 +402,12 @@ class TubePulling3D:
         for node, (a, b) in zip((3, 4, 5), ((1, 2), (0, 2), (0, 1))):
             lam[cells[:, node]] = 0.5 * (lam_p1[p1_cells[:, a]] + lam_p1[p1_cells[:, b]])
         cell_dof = compat.cell_dofs(self.V_dg0)[:, 0]
-        cell_h = fem_petsc.assemble_vector(self._cell_H).array[cell_dof]
-        cell_a = fem_petsc.assemble_vector(self._cell_A).array[cell_dof]
-        write_quadratic_surface(path, points, cells,
-                                point_data={"displacement_nm": u, "tension_pN_per_nm": lam},
-                                cell_data={"mean_curvature_per_nm": cell_h / cell_a})
+        h_vec, a_vec = (fem_petsc.assemble_vector(f) for f in (self._cell_H, self._cell_A))
+        for vec in (h_vec, a_vec):   # cell integrals: nothing to add across processes
+            vec.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
+        with h_vec.localForm() as h_local, a_vec.localForm() as a_local:
+            mean_h = h_local.array[cell_dof] / a_local.array[cell_dof]
+        h_vec.destroy()
+        a_vec.destroy()
+        return gather_p2_surface(self.V_u, points, {"tension_pN_per_nm": lam},
+                                 {"mean_curvature_per_nm": mean_h})

@@ -14,7 +14,8 @@ Outputs per case: ``series_<case>.csv`` (one row per point: radius, load,
 stiffness, energies, force, stability under force control),
 ``profiles/<case>_<point>.csv`` (s, r, z, ψ, H, local tension λ, collar
 density) every ``output.profile_every`` points, at the limit points and at the
-last point; ``fields/<case>.pvd`` (the revolved surfaces, ParaView);
+last point; ``fields/<case>.xdmf`` + ``.h5`` (the revolved surfaces at the same
+points, time = constriction in nm; ParaView), or ``.pvd`` + ``.vtu`` (``output.format``);
 ``summary.json`` (limit points: radius, load, energy; timings); figures.
 """
 from __future__ import annotations
@@ -28,7 +29,7 @@ from pathlib import Path
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["run", "plot", "setup_for", "CASE_LABELS"]
+__all__ = ["run", "plot", "movie", "setup_for", "CASE_LABELS"]
 
 CASE_LABELS = {"cap": "cap", "tube": "tube", "base": "base", "tubule_cap": "tubule: cap",
                "tubule_tube": "tubule: tube", "tubule_base": "tubule: base"}
@@ -98,49 +99,14 @@ def _write_profile(path: Path, state) -> None:
         writer.close()
 
 
-def write_revolved_vtu(path: Path, state, segments: int = REVOLVE_SEGMENTS) -> Path:
-    """The profile revolved about the z axis as an ASCII VTK UnstructuredGrid of quads.
+def revolved(state):
+    """The profile of ``state`` revolved about the axis (:func:`constrict.fields.revolved_surface`)."""
+    from constrict.fields import revolved_surface
 
-    Point data: H (1/nm), tension λ (pN/nm), collar density; the profile is
-    thinned to at most 400 meridian points.
-    """
-    import numpy as np
-
-    n = state.s.size
-    keep = np.unique(np.linspace(0, n - 1, min(n, 400)).round().astype(int))
-    r, z = state.r[keep], state.z[keep]
-    theta = np.linspace(0.0, 2.0 * math.pi, segments, endpoint=False)
-    x = (r[:, None] * np.cos(theta)[None, :]).ravel()
-    y = (r[:, None] * np.sin(theta)[None, :]).ravel()
-    zz = np.repeat(z, segments)
-    m = keep.size
-    cells = []
-    for i in range(m - 1):
-        for j in range(segments):
-            jn = (j + 1) % segments
-            cells.append((i * segments + j, i * segments + jn, (i + 1) * segments + jn, (i + 1) * segments + j))
-    npts, ncells = m * segments, len(cells)
-
-    def data(name, values):
-        vals = np.repeat(values[keep], segments)
-        return (f'<DataArray type="Float64" Name="{name}" format="ascii">'
-                + " ".join(f"{v:.9g}" for v in vals) + "</DataArray>")
-
-    points = " ".join(f"{a:.9g} {b:.9g} {c:.9g}" for a, b, c in zip(x, y, zz))
-    conn = " ".join(" ".join(map(str, c)) for c in cells)
-    offsets = " ".join(str(4 * (k + 1)) for k in range(ncells))
-    types = " ".join(["9"] * ncells)
-    text = ('<?xml version="1.0"?>\n<VTKFile type="UnstructuredGrid" version="0.1" byte_order="LittleEndian">'
-            f'<UnstructuredGrid><Piece NumberOfPoints="{npts}" NumberOfCells="{ncells}">'
-            f'<PointData>{data("H", state.H)}{data("tension", state.tension)}'
-            f'{data("collar", state.collar_density)}</PointData>'
-            f'<Points><DataArray type="Float64" NumberOfComponents="3" format="ascii">{points}</DataArray></Points>'
-            f'<Cells><DataArray type="Int64" Name="connectivity" format="ascii">{conn}</DataArray>'
-            f'<DataArray type="Int64" Name="offsets" format="ascii">{offsets}</DataArray>'
-            f'<DataArray type="UInt8" Name="types" format="ascii">{types}</DataArray></Cells>'
-            '</Piece></UnstructuredGrid></VTKFile>\n')
-    Path(path).write_text(text)
-    return Path(path)
+    return revolved_surface(state.r, state.z, {"mean_curvature_per_nm": state.H,
+                                               "tension_pN_per_nm": state.tension,
+                                               "collar_density": state.collar_density},
+                            segments=REVOLVE_SEGMENTS)
 
 
 def _profile_points(curve, every: int) -> list[int]:
@@ -152,7 +118,7 @@ def _profile_points(curve, every: int) -> list[int]:
 
 def run_case(cfg, run, case: str) -> dict:
     """Trace one case; write its series, profiles and surfaces; return its summary."""
-    from constrict.vtkio import write_pvd
+    from constrict.fields import SurfaceSeries
     from solvers.axisym_neck import trace_constriction
 
     k = cfg.continuation
@@ -171,15 +137,20 @@ def run_case(cfg, run, case: str) -> dict:
         prof_dir = run.path / "profiles"
         prof_dir.mkdir(exist_ok=True)
         fields = run.fields_dir() if cfg.output.fields else None
-        pvd = []
-        for i in _profile_points(curve, cfg.output.profile_every):
-            _write_profile(prof_dir / f"{case}_{i:04d}.csv", curve.states[i])
-            if fields is not None:
-                name = f"{case}_{i:04d}.vtu"
-                write_revolved_vtu(fields / name, curve.states[i])
-                pvd.append((curve.reference.collar_radius - curve.states[i].collar_radius, name))
-        if fields is not None and pvd:
-            write_pvd(fields / f"{case}.pvd", pvd)
+        surfaces = None
+        if fields is not None:   # time = constriction (nm); one series per case
+            surfaces = SurfaceSeries(fields, case, cfg.output.format, revolved(curve.states[0]))
+        try:
+            for i in _profile_points(curve, cfg.output.profile_every):
+                _write_profile(prof_dir / f"{case}_{i:04d}.csv", curve.states[i])
+                if surfaces is not None:
+                    surfaces.write(curve.reference.collar_radius - curve.states[i].collar_radius,
+                                   revolved(curve.states[i]))
+        finally:
+            if surfaces is not None:
+                surfaces.close()
+        if surfaces is not None and cfg.output.movie:
+            _render_case(run, case)
     limits = [dict(kind=lp.kind, collar_radius_nm=lp.collar_radius, constriction_nm=lp.constriction,
                    line_load_pN_per_nm=lp.line_load, pressure_pN_per_nm2=lp.pressure, energy_pNnm=lp.energy,
                    near_point=lp.index) for lp in curve.limits]
@@ -197,6 +168,49 @@ def run_case(cfg, run, case: str) -> dict:
             "final_height_nm": last.height, "start_stable": bool(curve.stable[0]),
             "max_line_load_pN_per_nm": float(max(s.line_load for s in curve.states)),
             "limit_points": limits, "folds": bool(any(lp["kind"] == "load" for lp in limits))}
+
+
+def _section_height(cfg, case: str, run_dir: Path) -> float | None:
+    """z (nm) of the collar centre of ``case``: its position, or (cap: an arc length) read off
+    the unpinched profile ``profiles/<case>_0000.csv``."""
+    from constrict.plotting import read_csv
+    import numpy as np
+
+    collar = setup_for(cfg, case).collar
+    if collar.measure == "height":
+        return collar.position
+    first = Path(run_dir) / "profiles" / f"{case}_0000.csv"
+    if not first.exists():
+        return None
+    profile = read_csv(first)
+    return float(np.interp(collar.position, profile["s_nm"], profile["z_nm"]))
+
+
+def movie(run_dir: Path, cfg, cases=None) -> list[Path]:
+    """3D pictures, movie and neck cross-sections of each case's field series (``constrict movie``).
+
+    Raises :class:`constrict.render.RenderUnavailable` when pyvista or an off-screen OpenGL is missing.
+    """
+    from constrict.render import render_run
+
+    written = []
+    for case in cases or cfg.study.cases:
+        height = _section_height(cfg, case, run_dir)
+        written += render_run(run_dir, time_label="constriction (nm)", names=[case],
+                              sections={case: height} if height is not None else None,
+                              title=CASE_LABELS.get(case, case))
+    return written
+
+
+def _render_case(run, case: str) -> None:
+    """output.movie: the pictures of one case at the end of its trace; a missing renderer only warns."""
+    from constrict.render import RenderUnavailable
+
+    try:
+        written = movie(run.path, run.config, cases=[case])
+        run.log.info("%s: pictures and movie: %s", case, ", ".join(p.name for p in written))
+    except RenderUnavailable as exc:
+        run.log.warning("%s: no 3D pictures: %s", case, exc)
 
 
 def run(cfg, run) -> dict:

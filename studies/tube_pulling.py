@@ -16,11 +16,12 @@ Models
     model, keeping the rows written so far.
 ``3d``
     :class:`solvers.pulling3d.TubePulling3D` continuation; fields every
-    ``output.every`` steps and at the last step.
+    ``output.every`` steps and at the last step, through :mod:`constrict.fields`.
 
 Outputs: ``series_<model>.csv`` (one row per point), ``profile_axisym.csv``
 (the last axisym profile), ``profile_3d.csv`` (r, z of every surface point
-of the last 3D field file), ``fields/surface.pvd``, ``figures/*.png``,
+of the last 3D surface), ``fields/surface.xdmf`` + ``.h5`` (or ``.pvd`` + ``.vtu``),
+``figures/*.png`` (and with ``output.movie`` the 3D pictures and movie),
 ``summary.json``. The plateau is the long-tether force f0 = 2π√(2σκ) and
 radius R0 = √(κ/2σ) (Derényi, Jülicher, Prost, PRL 2002; study SI).
 """
@@ -36,7 +37,7 @@ from constrict.plotting import (plateau_force, plateau_radius, plot_energies, pl
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["run", "plot", "summarize"]
+__all__ = ["run", "plot", "movie", "summarize"]
 
 
 class ModelFailed(RuntimeError):
@@ -130,8 +131,15 @@ def run_axisym(cfg, run) -> None:
 # 3D model
 # ---------------------------------------------------------------------------
 def run_3d(cfg, run) -> None:
-    """The 3D fluid-shell continuation; fields as ``cfg.output`` asks, a .pvd kept up to date."""
-    from constrict.vtkio import write_pvd
+    """The 3D fluid-shell continuation; fields as ``cfg.output`` asks (one series, kept valid per step).
+
+    Fields go through :class:`constrict.fields.SurfaceSeries` (``fields/surface.xdmf``
+    or ``.pvd``, time = the load); ``profile_3d.csv`` holds r, z of every node of
+    the last converged surface (of the last field step if the run is interrupted:
+    the solver then holds a half-iterated state). ``output.movie`` renders the
+    series at the end (:mod:`constrict.render`).
+    """
+    from constrict.fields import SurfaceSeries
     from solvers import pulling3d
 
     load = cfg.loading
@@ -140,59 +148,83 @@ def run_3d(cfg, run) -> None:
     series = run.series("3d")
     solver = pulling3d.TubePulling3D(cfg.membrane, cfg.geometry, cfg.fem, control=load.control)
     fields = run.fields_dir() if cfg.output.fields else None
-    pvd: list[tuple[float, str]] = []
+    reference = solver.reference_surface() if fields is not None else None  # collective
+    writer = None
+    last_surface = None       # rank 0: the surface of the last field step
     written: set[int] = set()
     step, last_load = 0, 0.0
 
     def write(step: int, load_value: float) -> None:
-        name = f"surface_{step:05d}.vtu"
-        solver.write_fields(fields / name, step)
-        written.add(step)
-        pvd.append((load_value, name))
+        nonlocal writer, last_surface
+        surface = solver.surface()   # collective: gathered on rank 0
         if run.is_root:
-            write_pvd(fields / "surface.pvd", pvd)
+            if writer is None:
+                writer = SurfaceSeries(fields, "surface", cfg.output.format, reference)
+            writer.write(load_value, surface)
+        last_surface = surface
+        written.add(step)
 
     error = None
-    with run.progress(target, "3d") as bar:
-        try:
-            for step, rec in enumerate(solver.continuation(load, cfg.fem), start=1):
-                last_load = float(rec["load"])
-                row = {"step": step}
-                for key, value in rec.items():
-                    row[load_column if key == "load" else key] = value
-                series.append(row)
-                if run.want_fields(step, last=False):
-                    write(step, last_load)
-                bar.update_to(last_load)
-                run.log.debug("3d step %d: load %.6g, force %.6g pN, Newton %s", step, last_load,
-                              float(rec["force_pN"]), rec.get("newton_iterations"))
-        except pulling3d.ContinuationError as exc:
-            error = exc
-    if step and step not in written and run.want_fields(step, last=True):
-        write(step, last_load)  # the solver still holds the last converged state
-    if fields is not None and pvd and run.is_root:
-        _write_3d_profile(run, fields / pvd[-1][1])
+    try:
+        with run.progress(target, "3d") as bar:
+            try:
+                for step, rec in enumerate(solver.continuation(load, cfg.fem), start=1):
+                    last_load = float(rec["load"])
+                    row = {"step": step}
+                    for key, value in rec.items():
+                        row[load_column if key == "load" else key] = value
+                    series.append(row)
+                    if run.want_fields(step, last=False):
+                        write(step, last_load)
+                    bar.update_to(last_load)
+                    run.log.debug("3d step %d: load %.6g, force %.6g pN, Newton %s", step, last_load,
+                                  float(rec["force_pN"]), rec.get("newton_iterations"))
+            except pulling3d.ContinuationError as exc:
+                error = exc
+        # the solver holds the last converged state (a failed step is restored before the error)
+        if step and step not in written and run.want_fields(step, last=True):
+            write(step, last_load)
+        if step and step not in written:
+            last_surface = solver.surface()
+    finally:
+        if writer is not None:
+            writer.close()
+        if run.is_root and last_surface is not None:
+            _write_3d_profile(run, last_surface)
     if error is not None:
         raise ModelFailed(f"3d: continuation stopped after {step} converged steps at load {last_load:.6g}: "
                           f"{error}") from error
     if step == 0:
         raise ModelFailed("3d: the continuation yielded no converged step")
     run.log.info("3d: %d steps, final load %.4g", step, last_load)
+    if cfg.output.movie and fields is not None and run.is_root:
+        from constrict.render import RenderUnavailable
+
+        try:
+            written = movie(run.path, cfg)
+            run.log.info("3d pictures and movie: %s", ", ".join(str(p.relative_to(run.path)) for p in written))
+        except RenderUnavailable as exc:   # a missing renderer is a warning, not a failed run
+            run.log.warning("no 3D pictures: %s", exc)
 
 
-def _write_3d_profile(run, vtu: Path) -> None:
-    """r = √(x² + y²) and z of every point of the last surface file, for the profile figure."""
+def movie(run_dir: Path, cfg) -> list:
+    """3D pictures and the movie of the run's field series (``constrict movie``).
+
+    Raises :class:`constrict.render.RenderUnavailable` when pyvista or an off-screen OpenGL is missing.
+    """
+    from constrict.render import render_run
+
+    label = "tip height (nm)" if cfg.loading.control == "height" else "axial force (pN)"
+    return render_run(run_dir, time_label=label, title=cfg.study.title)
+
+
+def _write_3d_profile(run, surface) -> None:
+    """r = √(x² + y²) and z of every node of ``surface``, for the profile figure."""
     from constrict.rundir import SeriesWriter
-    from constrict.vtkio import read_vtu_points
 
-    try:
-        points = read_vtu_points(vtu)
-    except (OSError, ValueError, KeyError) as exc:
-        run.log.warning("3d: cannot read the points of %s for the profile figure: %s", vtu.name, exc)
-        return
     writer = SeriesWriter(run.path / "profile_3d.csv")
     try:
-        for x, y, z in points[:, :3]:
+        for x, y, z in surface.points:
             writer.append({"r_nm": math.hypot(x, y), "z_nm": float(z)})
     finally:
         writer.close()

@@ -11,7 +11,7 @@ import pytest
 
 from constrict import cli
 from constrict.config import shipped_configs
-from constrict.vtkio import read_vtu_points
+from constrict.fields import Surface, read_series
 
 TINY_AXISYM = ["--set", 'study.models=["axisym"]', "--set", "axisym.points=20"]
 
@@ -54,7 +54,7 @@ def test_show_prints_resolved_config(constrict_cmd):
 
 
 @pytest.mark.parametrize("args, message", [
-    (["run", "quick", "--set", "membrane.kappa=-1"], "constrict: error: membrane.kappa = -1.0: must be > 0 (pN·nm)"),
+    (["run", "quick", "--set", "membrane.kappa=-1"], "constrict: error: membrane.kappa = -1.0: must be in (0, 10000] (pN·nm)"),
     (["run", "quick", "--set", "geometry.radius=3"], "constrict: error: geometry.radius: unknown key; allowed:"),
     (["run", "quick", "--set", "geometry.edge=reservoir"], 'constrict: error: geometry.edge = "reservoir" is axisym only'),
     (["run", "quick", "--set", "kappa"], "constrict: error: --set kappa: expected SECTION.KEY=VALUE"),
@@ -206,13 +206,19 @@ def _stub_pulling3d(fail_after: int | None = None):
                        "bending_energy_pNnm": 1.0 * i, "tension_work_pNnm": 0.5 * i, "area_error": 1e-9,
                        "newton_iterations": 3, "step_size": target / n}
 
-        def write_fields(self, path, step):
-            pts = " ".join(f"{x} {y} {self.h}" for x, y in ((1, 0), (0, 2), (3, 4)))
-            Path(path).write_text(
-                '<?xml version="1.0"?><VTKFile type="UnstructuredGrid" version="0.1"><UnstructuredGrid>'
-                '<Piece NumberOfPoints="3" NumberOfCells="0"><Points>'
-                f'<DataArray type="Float64" NumberOfComponents="3" format="ascii">{pts}</DataArray>'
-                "</Points></Piece></UnstructuredGrid></VTKFile>")
+        def surface(self):
+            """One quadratic triangle at the current height (what the writer gets)."""
+            points = [(0, 0, self.h), (1, 0, self.h), (0, 1, self.h), (0.5, 0, self.h), (0.5, 0.5, self.h),
+                      (0, 0.5, self.h)]
+            return Surface(points, "triangle6", [[0, 1, 2, 3, 4, 5]],
+                           point_data={"tension_pN_per_nm": [0.1] * 6}, cell_data={"mean_curvature_per_nm": [0.0]})
+
+        def reference_surface(self):
+            h, self.h = self.h, 0.0
+            try:
+                return self.surface()
+            finally:
+                self.h = h
 
     mod.TubePulling3D = TubePulling3D
     return mod
@@ -237,18 +243,16 @@ def test_driver_both_models_on_stubs(stub_solvers, tmp_path, capsys):
                    "--outdir", str(out), "-q"])
     captured = capsys.readouterr()
     assert rc == 0, captured.err
-    assert f"run directory: {out}" in captured.out and "surface.pvd" in captured.out
+    assert f"run directory: {out}" in captured.out and "surface.xdmf" in captured.out
     assert len(rows(out / "series_axisym.csv")) == 11
     series3d = rows(out / "series_3d.csv")
     assert [r["step"] for r in series3d] == ["1", "2", "3", "4", "5"]
     assert "load_nm" in series3d[0] and "load" not in series3d[0]
-    # every 2nd step and the last
-    assert sorted(p.name for p in (out / "fields").glob("*.vtu")) == [
-        "surface_00002.vtu", "surface_00004.vtu", "surface_00005.vtu"]
-    pvd = (out / "fields" / "surface.pvd").read_text()
-    assert pvd.count("<DataSet") == 3 and 'file="surface_00005.vtu"' in pvd
-    assert read_vtu_points(out / "fields" / "surface_00005.vtu").shape == (3, 3)
-    assert len(rows(out / "profile_3d.csv")) == 3
+    # every 2nd step and the last, in one XDMF time series (time = load)
+    steps = list(read_series(out / "fields" / "surface.xdmf"))
+    assert [t for t, _ in steps] == [4.0, 8.0, 10.0]
+    assert steps[-1][1].points.shape == (6, 3) and steps[-1][1].points[:, 2].tolist() == [10.0] * 6
+    assert len(rows(out / "profile_3d.csv")) == 6
     assert (out / "figures" / "profile.png").exists()
     summary = json.loads((out / "summary.json").read_text())
     assert set(summary["models"]) == {"axisym", "3d"}
@@ -260,7 +264,7 @@ def test_output_every_zero_writes_last_only(stub_solvers, tmp_path, capsys):
     out = tmp_path / "run"
     assert cli.main(["run", "quick", "--set", "output.every=0", "--set", 'study.models=["3d"]',
                      "--set", "output.figures=false", "--outdir", str(out), "-q"]) == 0
-    assert [p.name for p in (out / "fields").glob("*.vtu")] == ["surface_00005.vtu"]
+    assert [t for t, _ in read_series(out / "fields" / "surface.xdmf")] == [10.0]
     assert not (out / "figures").exists()
 
 
@@ -276,7 +280,7 @@ def test_failed_model_marks_the_run_failed(stub_solvers, tmp_path, capsys):
     assert meta["status"] == "failed" and "Newton diverged" in meta["error"]
     assert len(rows(out / "series_3d.csv")) == 2       # the converged steps are kept
     assert len(rows(out / "series_axisym.csv")) == 11  # the other model still ran
-    assert (out / "fields" / "surface_00002.vtu").exists()
+    assert [t for t, _ in read_series(out / "fields" / "surface.xdmf")] == [4.0]   # step 2 of 5 to 10 nm
     assert (out / "figures" / "force_height.png").exists()
     assert "Traceback" in (out / "run.log").read_text()  # the traceback goes to run.log
 
