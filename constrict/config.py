@@ -40,11 +40,28 @@ __all__ = [
     "parse_override",
     "config_to_dict",
     "dump_toml",
+    "estimate_annulus_cells",
+    "one_line",
 ]
 
 
 class ConfigError(ValueError):
-    """A config (file or ``--set`` override) that does not validate. The message is one line."""
+    """A config (file or ``--set`` override) that does not validate. The message is one line.
+
+    Control characters (a newline in a key, a value or a path) are escaped, so
+    the message stays one line whatever the input.
+    """
+
+    def __init__(self, message: str):
+        super().__init__(one_line(str(message)))
+
+
+def one_line(text: str) -> str:
+    """``text`` with newlines and other control characters escaped (``\\n``, ``\\x00``)."""
+    if text.isprintable():
+        return text
+    return "".join(c if c.isprintable() or c == " " else c.encode("unicode_escape", "backslashreplace")
+                   .decode("ascii") for c in text)
 
 
 # ---------------------------------------------------------------------------
@@ -77,16 +94,27 @@ def param(
 
 
 def _fmt(value: Any) -> str:
-    """A value written as it would be in TOML (for error messages)."""
+    """A value written as it would be in TOML (for error messages), cut to a readable length."""
     if isinstance(value, bool):
         return "true" if value else "false"
+    if isinstance(value, int) and value.bit_length() > 100:
+        digits = int(math.log10(abs(value))) + 1
+        digits -= 10 ** (digits - 1) > abs(value)  # log10 rounds up just below a power of ten
+        return f"<an integer of {digits} digits>"
     if isinstance(value, str):
-        return f'"{value}"'
+        return f'"{value}"' if len(value) <= 60 else f'"{value[:57]}..."'
+    if isinstance(value, (list, tuple)) and len(value) > 8:
+        return "[" + ", ".join(_fmt(v) for v in value[:8]) + f", ... ({len(value)} items)]"
     if isinstance(value, (list, tuple)):
         return "[" + ", ".join(_fmt(v) for v in value) + "]"
     if isinstance(value, dict):
         return "{table}"
     return repr(value)
+
+
+def _cut(text: str, width: int = 80) -> str:
+    """``text`` cut to ``width`` characters for an error message."""
+    return text if len(text) <= width else text[:width - 3] + "..."
 
 
 def _range_text(meta: Mapping[str, Any]) -> str:
@@ -124,7 +152,10 @@ def _check_value(key: str, value: Any, meta: Mapping[str, Any]) -> Any:
     if kind is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise fail(f"must be a number{' ' + rng if rng else ''}")
-        value = float(value)
+        try:
+            value = float(value)
+        except OverflowError:  # an int beyond the float range
+            raise fail(f"must be finite{' ' + rng if rng else ''}") from None
         if not math.isfinite(value):
             raise fail(f"must be finite{' ' + rng if rng else ''}")
     elif kind is int:
@@ -136,6 +167,10 @@ def _check_value(key: str, value: Any, meta: Mapping[str, Any]) -> Any:
     elif kind is str:
         if not isinstance(value, str):
             raise fail("must be a string" + (f", one of {_fmt(list(choices))}" if choices else ""))
+        try:
+            value.encode("utf-8")
+        except UnicodeEncodeError:  # lone surrogates, e.g. undecodable bytes in a --set argument
+            raise fail("must be valid text (not UTF-8 encodable)") from None
         if choices and value not in choices:
             raise fail("must be one of " + ", ".join(_fmt(c) for c in choices))
     elif kind is list:
@@ -155,6 +190,65 @@ def _check_value(key: str, value: Any, meta: Mapping[str, Any]) -> Any:
             if b is not None and not ok(b):
                 raise fail(f"must be {rng}")
     return value
+
+
+# ---------------------------------------------------------------------------
+# Ranges: every number has a lower and an upper bound no sane study exceeds
+# ---------------------------------------------------------------------------
+# Bounds are generous on purpose (a study should never hit them); they exist so
+# that a typo (1e308, 1e23) is an error on load instead of a run that never ends
+# or dies deep in a library. Units nm, pN (kBT ≈ 4.1 pN·nm at 300 K).
+#: bending moduli: lipid bilayers 10-50 kBT (40-200 pN·nm), stiff polymersomes a few
+#: hundred kBT; 1e4 pN·nm ≈ 2500 kBT is beyond any membrane. |κ_G| the same scale.
+KAPPA_MAX = 1e4
+#: spontaneous curvature: 10 /nm is a radius of 0.1 nm, smaller than one lipid head (~0.8 nm)
+CURVATURE_MAX = 10.0
+#: tensions (and the shear stabilisation modulus): bilayers rupture at 5-25 mN/m = 5-25 pN/nm
+TENSION_MAX = 100.0
+#: lengths (patch radius, tip height, tube lengths, positions): 10 µm is the size of a whole
+#: cell; the studies are 10-100 nm patches and tethers of at most a few µm
+LENGTH_MAX = 1e4
+#: small lengths (holes, collar strip height and edge width): 1 µm
+HOLE_MAX = 1e3
+#: element sizes: 1 µm (an element larger than the patch is already meaningless)
+MESH_SIZE_MAX = 1e3
+#: axial forces: tethers pull with 1-100 pN, optical traps reach < 1 nN
+FORCE_MAX = 1e3
+#: collar line load (pressure × strip height); the study's curves stay below ~100 pN/nm
+LINE_LOAD_MAX = 1e4
+#: continuation steps (nm or pN): at most a whole loading range
+STEP_MAX = 1e4
+#: continuation points: 1e5 axisymmetric points are ~30 min at 10-20 ms each
+POINTS_MAX = 100_000
+#: field/profile output period (steps)
+EVERY_MAX = 1_000_000
+#: the 3D model's mesh: refused above this many estimated chart cells (see :func:`estimate_annulus_cells`).
+#: Measured (benchmarks/pulling.md): 3.7k cells take ~90 s, the finest benchmark mesh (7.5k cells,
+#: 49k dofs) 235 s; the time grows about as cells^1.4, so 50k cells (~330k dofs) is ~1 h per
+#: run and GBs for the direct solver: beyond that a mesh is a mistake (a hole radius or hole
+#: mesh size off by an order of magnitude), not a study.
+MAX_3D_CELLS = 50_000
+
+
+def estimate_annulus_cells(hole_radius: float, patch_radius: float, hole_mesh_size: float,
+                           mesh_size: float) -> float:
+    """Estimated triangle count of the graded annulus chart of the 3D pulling model (pure Python).
+
+    The chart (``geometry.charts.annulus_chart``, as ``solvers/pulling3d.py`` calls it)
+    has element size h(ρ) = min(max(g·ρ, h_in), h_out) with g = h_in / hole_radius
+    for hole_radius < ρ < patch_radius. An equilateral triangle of side h has area
+    √3 h²/4, so cells ≈ ∫ 2πρ · 4/(√3 h(ρ)²) dρ: graded part (h = gρ, up to
+    ρ1 = h_out/g) 8π/(√3 g²) · ln(ρ_end / hole_radius), uniform part (h = h_out)
+    4π/(√3 h_out²) · (patch_radius² − ρ1²).
+    """
+    a, b, h_in, h_out = float(hole_radius), float(patch_radius), float(hole_mesh_size), float(mesh_size)
+    if not (a > 0 and b > a and h_in > 0 and h_out >= h_in):
+        return 0.0
+    g = h_in / a
+    rho1 = min(max(h_out / g, a), b)  # where g·ρ reaches h_out
+    graded = 8.0 * math.pi / (math.sqrt(3.0) * g * g) * math.log(rho1 / a)
+    uniform = 4.0 * math.pi / (math.sqrt(3.0) * h_out * h_out) * (b * b - rho1 * rho1)
+    return graded + uniform
 
 
 # ---------------------------------------------------------------------------
@@ -178,19 +272,20 @@ class StudySection:
 class MembraneSection:
     """Helfrich parameters, standard convention W = (κ/2)(2H − C0)² + κ_G K (model.md §1)."""
 
-    kappa: float = param(20.0, type=float, units="pN·nm", gt=0.0,
+    kappa: float = param(20.0, type=float, units="pN·nm", gt=0.0, le=KAPPA_MAX,
                          doc="bending modulus κ, standard convention (κ/2)(2H−C0)²")
-    kappa_gauss: float = param(0.0, type=float, units="pN·nm", doc="Gaussian modulus κ_G, any real")
-    spontaneous_curvature: float = param(0.0, type=float, units="1/nm", doc="spontaneous curvature C0")
-    sigma: float = param(0.1, type=float, units="pN/nm", gt=0.0, doc="edge (boundary) tension σ")
+    kappa_gauss: float = param(0.0, type=float, units="pN·nm", ge=-KAPPA_MAX, le=KAPPA_MAX, doc="Gaussian modulus κ_G, any real")
+    spontaneous_curvature: float = param(0.0, type=float, units="1/nm", ge=-CURVATURE_MAX, le=CURVATURE_MAX,
+                                         doc="spontaneous curvature C0")
+    sigma: float = param(0.1, type=float, units="pN/nm", gt=0.0, le=TENSION_MAX, doc="edge (boundary) tension σ")
 
 
 @dataclass(frozen=True)
 class GeometrySection:
     """The reference flat annulus: patch (outer) radius and the small pulling hole."""
 
-    patch_radius: float = param(20.0, type=float, units="nm", gt=0.0, doc="outer radius of the flat patch")
-    hole_radius: float = param(0.2, type=float, units="nm", gt=0.0,
+    patch_radius: float = param(20.0, type=float, units="nm", gt=0.0, le=LENGTH_MAX, doc="outer radius of the flat patch")
+    hole_radius: float = param(0.2, type=float, units="nm", gt=0.0, le=HOLE_MAX,
                                doc="radius of the hole where the tether is pulled; < patch_radius")
     edge: str = param("traction", type=str, choices=("traction", "reservoir"),
                       doc='"traction": edge free under tension σ, fixed material area (the 3D model); '
@@ -203,15 +298,15 @@ class LoadingSection:
 
     control: str = param("height", type=str, choices=("height", "force"),
                          doc='"height": tip height prescribed; "force": axial force prescribed')
-    height_max: float = param(10.0, type=float, units="nm", gt=0.0, doc="final tip height (height control)")
-    force_max: float = param(12.0, type=float, units="pN", gt=0.0, doc="final axial force (force control)")
+    height_max: float = param(10.0, type=float, units="nm", gt=0.0, le=LENGTH_MAX, doc="final tip height (height control)")
+    force_max: float = param(12.0, type=float, units="pN", gt=0.0, le=FORCE_MAX, doc="final axial force (force control)")
 
 
 @dataclass(frozen=True)
 class AxisymSection:
     """The axisymmetric shape equations (scipy solve_bvp) and their continuation."""
 
-    points: int = param(200, type=int, ge=2, doc="number of continuation points")
+    points: int = param(200, type=int, ge=2, le=POINTS_MAX, doc="number of continuation points")
     tol: float = param(1e-8, type=float, gt=0.0, le=1e-2, doc="solve_bvp tolerance")
 
 
@@ -219,34 +314,38 @@ class AxisymSection:
 class FemSection:
     """The 3D FEniCSx fluid-shell model: mesh, stabilisation, Newton and step control."""
 
-    mesh_size: float = param(1.0, type=float, units="nm", gt=0.0,
+    mesh_size: float = param(1.0, type=float, units="nm", gt=0.0, le=MESH_SIZE_MAX,
                              doc="target element size on the 3D surface at the outer edge")
-    hole_mesh_size: float = param(0.05, type=float, units="nm", gt=0.0,
+    hole_mesh_size: float = param(0.05, type=float, units="nm", gt=0.0, le=MESH_SIZE_MAX,
                                   doc="element size at the hole edge; <= mesh_size")
-    penalty_alpha: float = param(8.0, type=float, gt=0.0, doc="C0 interior-penalty α")
-    shear_modulus: float = param(1.0, type=float, units="pN/nm", ge=0.0,
+    penalty_alpha: float = param(8.0, type=float, gt=0.0, le=1e3, doc="C0 interior-penalty α")
+    shear_modulus: float = param(1.0, type=float, units="pN/nm", ge=0.0, le=TENSION_MAX,
                                  doc="shear stabilisation modulus μ (updated reference: the last converged state)")
     relax_passes: int = param(2, type=int, ge=0, le=50,
                               doc="re-solves per step with the reference moved to the current state (removes the shear bias)")
     quadrature_degree: int = param(6, type=int, ge=2, le=12, doc="quadrature degree of every form")
-    initial_step: float = param(0.5, type=float, units="nm or pN", gt=0.0,
+    initial_step: float = param(0.5, type=float, units="nm or pN", gt=0.0, le=STEP_MAX,
                                 doc="first continuation step (nm under height control, pN under force control)")
-    min_step: float = param(1e-3, type=float, units="nm or pN", gt=0.0,
+    min_step: float = param(1e-3, type=float, units="nm or pN", gt=0.0, le=STEP_MAX,
                             doc="smallest step before giving up; < initial_step")
-    max_step: float = param(2.0, type=float, units="nm or pN", gt=0.0, doc="largest step; >= initial_step")
-    max_failures: int = param(6, type=int, ge=1, doc="consecutive failed steps before giving up")
-    newton_rtol: float = param(1e-10, type=float, gt=0.0, doc="Newton relative residual tolerance")
-    newton_atol: float = param(1e-6, type=float, gt=0.0, doc="Newton absolute residual tolerance")
-    newton_max_it: int = param(12, type=int, ge=1, doc="Newton iterations per step")
+    max_step: float = param(2.0, type=float, units="nm or pN", gt=0.0, le=STEP_MAX, doc="largest step; >= initial_step")
+    max_failures: int = param(6, type=int, ge=1, le=1000, doc="consecutive failed steps before giving up")
+    newton_rtol: float = param(1e-10, type=float, gt=0.0, le=1e-2, doc="Newton relative residual tolerance")
+    newton_atol: float = param(1e-6, type=float, units="pN", gt=0.0, le=1e-1, doc="Newton absolute residual tolerance")
+    newton_max_it: int = param(12, type=int, ge=1, le=1000, doc="Newton iterations per step")
 
 
 @dataclass(frozen=True)
 class OutputSection:
     """What goes into the run directory."""
 
-    every: int = param(1, type=int, ge=0, doc="write 3D fields every N steps; 0 = last step only")
-    fields: bool = param(True, type=bool, doc="write 3D fields (fields/*.vtu + .pvd) at all")
+    every: int = param(1, type=int, ge=0, le=EVERY_MAX, doc="write 3D fields every N steps; 0 = last step only")
+    fields: bool = param(True, type=bool, doc="write 3D fields (fields/surface.xdmf + .h5, or .vtu + .pvd) at all")
+    format: str = param("xdmf", type=str, choices=("xdmf", "vtu"),
+                        doc='field files: "xdmf" (one .xdmf + .h5 time series) or "vtu" (a .vtu per step + .pvd)')
     figures: bool = param(True, type=bool, doc="draw figures/*.png at the end of the run")
+    movie: bool = param(False, type=bool,
+                        doc="render the 3D surface of every field step (pyvista) and a movie (mp4, else gif)")
 
 
 @dataclass(frozen=True)
@@ -278,6 +377,14 @@ class TubePullingConfig:
             raise ConfigError(f"fem.min_step = {f.min_step:g} must be < fem.initial_step = {f.initial_step:g}")
         if f.max_step < f.initial_step:
             raise ConfigError(f"fem.max_step = {f.max_step:g} must be >= fem.initial_step = {f.initial_step:g}")
+        if "3d" in self.study.models:
+            cells = estimate_annulus_cells(g.hole_radius, g.patch_radius, f.hole_mesh_size, f.mesh_size)
+            if cells > MAX_3D_CELLS:
+                raise ConfigError(
+                    f"fem.hole_mesh_size = {f.hole_mesh_size:g}, fem.mesh_size = {f.mesh_size:g} with "
+                    f"geometry.hole_radius = {g.hole_radius:g}, geometry.patch_radius = {g.patch_radius:g} (nm): "
+                    f"the 3D mesh would have about {cells:,.0f} cells (estimated; limit {MAX_3D_CELLS:,}): "
+                    f"raise fem.hole_mesh_size (the cells grow as (hole_radius/hole_mesh_size)²) or fem.mesh_size")
 
 
 # ---------------------------------------------------------------------------
@@ -301,25 +408,25 @@ class NeckStudySection:
 class NeckMembraneSection:
     """Helfrich parameters, standard convention (κ/2)(2H)²: the study's κ = 320 is 160 here (model.md §1)."""
 
-    kappa: float = param(160.0, type=float, units="pN·nm", gt=0.0, doc="bending modulus κ, standard convention")
-    sigma: float = param(0.2, type=float, units="pN/nm", gt=0.0, doc="boundary tension σ")
+    kappa: float = param(160.0, type=float, units="pN·nm", gt=0.0, le=KAPPA_MAX, doc="bending modulus κ, standard convention")
+    sigma: float = param(0.2, type=float, units="pN/nm", gt=0.0, le=TENSION_MAX, doc="boundary tension σ")
 
 
 @dataclass(frozen=True)
 class NeckGeometrySection:
     """Reference shapes of the cases (model.md §2, axisym 1-4)."""
 
-    radius: float = param(20.0, type=float, units="nm", gt=0.0, doc="cap (hemisphere) and tube radius R")
-    tube_length: float = param(100.0, type=float, units="nm", gt=0.0, doc="tube length between clamped ends")
+    radius: float = param(20.0, type=float, units="nm", gt=0.0, le=LENGTH_MAX, doc="cap (hemisphere) and tube radius R")
+    tube_length: float = param(100.0, type=float, units="nm", gt=0.0, le=LENGTH_MAX, doc="tube length between clamped ends")
     tube_tension: str = param("reservoir", type=str, choices=("reservoir", "area"),
                               doc='tube: "reservoir" (λ = σ at the ends, area free) or "area" (area fixed, λ free)')
-    base_height: float = param(80.0, type=float, units="nm", gt=0.0, doc="base: height of the tube end")
-    outer_radius: float = param(60.0, type=float, units="nm", gt=0.0,
+    base_height: float = param(80.0, type=float, units="nm", gt=0.0, le=LENGTH_MAX, doc="base: height of the tube end")
+    outer_radius: float = param(60.0, type=float, units="nm", gt=0.0, le=LENGTH_MAX,
                                 doc="base and tubule: radius of the flat edge")
-    tubule_height: float = param(100.0, type=float, units="nm", gt=0.0, doc="whole tubule: height of the tip")
+    tubule_height: float = param(100.0, type=float, units="nm", gt=0.0, le=LENGTH_MAX, doc="whole tubule: height of the tip")
     tubule_height_mode: str = param("fixed", type=str, choices=("fixed", "free"),
                                     doc='whole tubule: tip height "fixed" (force unknown) or "free" (force kept)')
-    hole_radius: float = param(0.2, type=float, units="nm", gt=0.0,
+    hole_radius: float = param(0.2, type=float, units="nm", gt=0.0, le=HOLE_MAX,
                                doc="tubule tip hole and cap pole hole radius; < radius")
 
 
@@ -327,19 +434,19 @@ class NeckGeometrySection:
 class CollarSection:
     """The collar: a tanh strip of pressure (study SI, f_pinch) and where each case puts it."""
 
-    height: float = param(1.0, type=float, units="nm", gt=0.0, doc="strip height h (line load = pressure × h)")
-    edge_width: float = param(0.25, type=float, units="nm", gt=0.0, doc="tanh edge width w")
+    height: float = param(1.0, type=float, units="nm", gt=0.0, le=HOLE_MAX, doc="strip height h (line load = pressure × h)")
+    edge_width: float = param(0.25, type=float, units="nm", gt=0.0, le=HOLE_MAX, doc="tanh edge width w")
     direction: str = param("radial", type=str, choices=("radial", "normal"),
                            doc='"radial" (the study\'s code) or "normal" (follower pressure)')
-    cap_position: float = param(0.0, type=float, units="nm", ge=0.0,
+    cap_position: float = param(0.0, type=float, units="nm", ge=0.0, le=LENGTH_MAX,
                                 doc="cap: arc length of the collar centre from the rim (0 = on the rim)")
-    tube_position: float = param(50.0, type=float, units="nm", gt=0.0, doc="tube: height of the collar centre")
-    base_position: float = param(12.5, type=float, units="nm", gt=0.0, doc="base: height of the collar centre")
-    tubule_cap_position: float = param(90.0, type=float, units="nm", gt=0.0,
+    tube_position: float = param(50.0, type=float, units="nm", gt=0.0, le=LENGTH_MAX, doc="tube: height of the collar centre")
+    base_position: float = param(12.5, type=float, units="nm", gt=0.0, le=LENGTH_MAX, doc="base: height of the collar centre")
+    tubule_cap_position: float = param(90.0, type=float, units="nm", gt=0.0, le=LENGTH_MAX,
                                        doc="tubule_cap: height of the collar centre")
-    tubule_tube_position: float = param(50.0, type=float, units="nm", gt=0.0,
+    tubule_tube_position: float = param(50.0, type=float, units="nm", gt=0.0, le=LENGTH_MAX,
                                         doc="tubule_tube: height of the collar centre")
-    tubule_base_position: float = param(12.5, type=float, units="nm", gt=0.0,
+    tubule_base_position: float = param(12.5, type=float, units="nm", gt=0.0, le=LENGTH_MAX,
                                         doc="tubule_base: height of the collar centre")
 
 
@@ -347,11 +454,11 @@ class CollarSection:
 class NeckContinuationSection:
     """Pseudo-arclength continuation in (collar radius, line load)."""
 
-    radius_min: float = param(5.0, type=float, units="nm", gt=0.0, doc="stop when the collar radius reaches this")
-    load_max: float = param(100.0, type=float, units="pN/nm", gt=0.0, doc="stop when |line load| reaches this")
-    points: int = param(100, type=int, ge=10, doc="about this many points per curve")
+    radius_min: float = param(5.0, type=float, units="nm", gt=0.0, le=LENGTH_MAX, doc="stop when the collar radius reaches this")
+    load_max: float = param(100.0, type=float, units="pN/nm", gt=0.0, le=LINE_LOAD_MAX, doc="stop when |line load| reaches this")
+    points: int = param(100, type=int, ge=10, le=POINTS_MAX, doc="about this many points per curve")
     tol: float = param(1e-6, type=float, gt=0.0, le=1e-3, doc="solve_bvp tolerance")
-    height_max: float = param(1e6, type=float, units="nm", gt=0.0,
+    height_max: float = param(1e6, type=float, units="nm", gt=0.0, le=1e6,
                               doc="free-height tubule: stop when the tip height reaches this")
 
 
@@ -359,10 +466,14 @@ class NeckContinuationSection:
 class NeckOutputSection:
     """What goes into the run directory besides series_<case>.csv."""
 
-    profile_every: int = param(10, type=int, ge=0,
+    profile_every: int = param(10, type=int, ge=0, le=EVERY_MAX,
                                doc="profiles (CSV + VTK surface) every N points; limit points and the last always; 0 = those only")
-    fields: bool = param(True, type=bool, doc="write the revolved surfaces (fields/*.vtu + .pvd)")
+    fields: bool = param(True, type=bool, doc="write the revolved surfaces (fields/<case>.xdmf + .h5, or .vtu + .pvd)")
+    format: str = param("xdmf", type=str, choices=("xdmf", "vtu"),
+                        doc='field files: "xdmf" (one .xdmf + .h5 time series per case) or "vtu" (.vtu per point + .pvd)')
     figures: bool = param(True, type=bool, doc="draw figures/*.png at the end of the run")
+    movie: bool = param(False, type=bool,
+                        doc="render the revolved surface of every saved point (pyvista) and a movie (mp4, else gif)")
 
 
 @dataclass(frozen=True)
@@ -423,7 +534,7 @@ def _build_section(name: str, cls: type, raw: Any):
         raise ConfigError(f"{name} = {_fmt(raw)}: must be a table ([{name}])")
     fields = {f.name: f for f in dataclasses.fields(cls)}
     for key in raw:
-        if key not in fields:
+        if not isinstance(key, str) or key not in fields:
             raise ConfigError(f"{name}.{key}: unknown key; allowed: {', '.join(fields)}")
     values = {key: _check_value(f"{name}.{key}", raw[key], fields[key].metadata) for key in raw}
     return cls(**values)
@@ -431,14 +542,16 @@ def _build_section(name: str, cls: type, raw: Any):
 
 def config_from_dict(raw: Mapping[str, Any], name: str = "config"):
     """Validate a raw (TOML-parsed) table and return the frozen config of its ``study.kind``."""
+    if not isinstance(raw, Mapping):
+        raise ConfigError(f"config = {_fmt(raw)}: must be a table of sections")
     study = raw.get("study", {})
     kind = study.get("kind", StudySection.kind) if isinstance(study, dict) else StudySection.kind
-    if kind not in STUDY_KINDS:
+    if not isinstance(kind, str) or kind not in STUDY_KINDS:
         raise ConfigError(f"study.kind = {_fmt(kind)}: must be one of " + ", ".join(_fmt(k) for k in STUDY_KINDS))
     schema = STUDY_KINDS[kind].schema
     sections = _sections(schema)
     for sec in raw:
-        if sec not in sections:
+        if not isinstance(sec, str) or sec not in sections:
             raise ConfigError(f"{sec}: unknown section; allowed: {', '.join(sections)}")
     built = {sec: _build_section(sec, cls, raw.get(sec, {})) for sec, cls in sections.items()}
     cfg = schema(**built, name=name)
@@ -460,14 +573,23 @@ def parse_override(text: str) -> tuple[list[str], Any]:
     key = key.strip()
     parts = key.split(".")
     if not sep or len(parts) != 2 or not all(p.strip() for p in parts):
-        raise ConfigError(f"--set {text}: expected SECTION.KEY=VALUE, e.g. --set membrane.kappa=20")
+        raise ConfigError(f"--set {_cut(text)}: expected SECTION.KEY=VALUE, e.g. --set membrane.kappa=20")
     value_text = value_text.strip()
     try:
-        value = tomllib.loads(f"v = {value_text}")["v"]
+        table = tomllib.loads(f"v = {value_text}")
+        if list(table) != ["v"]:  # e.g. "1\nx = 2": more than one value
+            raise ConfigError(f"--set {_cut(text)}: the value must be one TOML value")
+        value = table["v"]
+    except ConfigError:
+        raise
     except tomllib.TOMLDecodeError:
         if not value_text:
-            raise ConfigError(f"--set {text}: missing value after '='") from None
+            raise ConfigError(f"--set {_cut(text)}: missing value after '='") from None
+        if not value_text.isprintable():
+            raise ConfigError(f"--set {_cut(text)}: the value is neither TOML nor a bare word") from None
         value = value_text  # a bare word: take it as a string
+    except (ValueError, RecursionError) as exc:  # e.g. an integer of > 4300 digits
+        raise ConfigError(f"--set {_cut(text)}: cannot read the value: {str(exc).splitlines()[0]}") from None
     return [p.strip() for p in parts], value
 
 
@@ -501,8 +623,11 @@ def shipped_configs() -> dict[str, Path]:
 def resolve_config_path(name_or_path: str | Path) -> Path:
     """A config given as an existing path or as the name of a shipped config (``quick``)."""
     path = Path(name_or_path)
-    if path.is_file():
-        return path
+    try:
+        if path.is_file():
+            return path
+    except (OSError, ValueError):  # e.g. an embedded NUL, a name too long
+        pass
     shipped = shipped_configs()
     if str(name_or_path) in shipped:
         return shipped[str(name_or_path)]
@@ -514,11 +639,21 @@ def read_toml(path: Path) -> dict[str, Any]:
     """Parse a TOML file; syntax errors become a one-line :class:`ConfigError`."""
     try:
         with open(path, "rb") as fh:
-            return tomllib.load(fh)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{path}: invalid TOML: {str(exc).splitlines()[0]}") from None
+            data = fh.read()
     except OSError as exc:
-        raise ConfigError(f"{path}: cannot read: {exc.strerror}") from None
+        raise ConfigError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{path}: not a TOML text file: invalid UTF-8 at byte {exc.start}") from None
+    if "\x00" in text:
+        raise ConfigError(f"{path}: not a TOML text file: it contains NUL bytes (binary data?)") from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: invalid TOML: {str(exc).splitlines()[0] if str(exc) else exc!r}") from None
+    except (ValueError, RecursionError) as exc:  # e.g. an integer of > 4300 digits, deeply nested arrays
+        raise ConfigError(f"{path}: invalid TOML: {type(exc).__name__}: {str(exc).splitlines()[0]}") from None
 
 
 def load_config(name_or_path: str | Path, overrides: Sequence[str] = ()):
@@ -567,7 +702,10 @@ def _toml_value(value: Any) -> str:
         text = repr(value)
         return text if any(c in text for c in ".en") else text + ".0"
     if isinstance(value, str):
-        escaped = value.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n")
+        escaped = value.replace("\\", "\\\\").replace('"', '\\"')
+        # TOML basic strings: every control character but tab must be escaped
+        escaped = "".join(f"\\u{ord(c):04x}" if (ord(c) < 0x20 and c != "\t") or ord(c) == 0x7f else c
+                          for c in escaped)
         return f'"{escaped}"'
     if isinstance(value, (list, tuple)):
         return "[" + ", ".join(_toml_value(v) for v in value) + "]"

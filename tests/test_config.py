@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 import tomllib
 
 import pytest
@@ -67,21 +68,21 @@ def _error(overrides, name="quick") -> str:
     ("geometry.radius=3", "geometry.radius: unknown key; allowed: patch_radius, hole_radius, edge"),
     ("meshing.size=3", "meshing: unknown section; allowed: study, membrane, geometry"),
     # wrong type
-    ("membrane.kappa=\"abc\"", 'membrane.kappa = "abc": must be a number > 0 (pN·nm)'),
-    ("membrane.kappa=abc", 'membrane.kappa = "abc": must be a number > 0 (pN·nm)'),
+    ("membrane.kappa=\"abc\"", 'membrane.kappa = "abc": must be a number in (0, 10000] (pN·nm)'),
+    ("membrane.kappa=abc", 'membrane.kappa = "abc": must be a number in (0, 10000] (pN·nm)'),
     ("membrane.kappa=true", "membrane.kappa = true: must be a number"),
-    ("axisym.points=2.5", "axisym.points = 2.5: must be an integer >= 2"),
+    ("axisym.points=2.5", "axisym.points = 2.5: must be an integer in [2, 100000]"),
     ("output.fields=1", "output.fields = 1: must be true or false"),
     # non-positive moduli, out of range
-    ("membrane.kappa=-1.0", "membrane.kappa = -1.0: must be > 0 (pN·nm)"),
-    ("membrane.kappa=0", "membrane.kappa = 0.0: must be > 0 (pN·nm)"),
-    ("membrane.sigma=-0.1", "membrane.sigma = -0.1: must be > 0 (pN/nm)"),
-    ("geometry.hole_radius=0", "geometry.hole_radius = 0.0: must be > 0 (nm)"),
-    ("fem.shear_modulus=-1e-3", "fem.shear_modulus = -0.001: must be >= 0 (pN/nm)"),
+    ("membrane.kappa=-1.0", "membrane.kappa = -1.0: must be in (0, 10000] (pN·nm)"),
+    ("membrane.kappa=0", "membrane.kappa = 0.0: must be in (0, 10000] (pN·nm)"),
+    ("membrane.sigma=-0.1", "membrane.sigma = -0.1: must be in (0, 100] (pN/nm)"),
+    ("geometry.hole_radius=0", "geometry.hole_radius = 0.0: must be in (0, 1000] (nm)"),
+    ("fem.shear_modulus=-1e-3", "fem.shear_modulus = -0.001: must be in [0, 100] (pN/nm)"),
     ("axisym.tol=0.1", "axisym.tol = 0.1: must be in (0, 0.01]"),
     ("fem.quadrature_degree=13", "fem.quadrature_degree = 13: must be in [2, 12]"),
-    ("axisym.points=1", "axisym.points = 1: must be >= 2"),
-    ("output.every=-1", "output.every = -1: must be >= 0"),
+    ("axisym.points=1", "axisym.points = 1: must be in [2, 100000]"),
+    ("output.every=-1", "output.every = -1: must be in [0, 1e+06]"),
     ("membrane.kappa=nan", "membrane.kappa = nan: must be finite"),
     # cross-field rules
     ("geometry.hole_radius=30", "geometry.hole_radius = 30 must be < geometry.patch_radius = 20 (nm)"),
@@ -164,3 +165,98 @@ def test_list_configs():
     rows = C.list_configs()
     assert [r[0] for r in rows] == SHIPPED
     assert all(kind in C.STUDY_KINDS for _, kind, _ in rows)
+
+
+# ---------------------------------------------------------------------------
+# issue #6: every number bounded, any input gives a one-line error
+# ---------------------------------------------------------------------------
+@pytest.mark.parametrize("schema", [C.TubePullingConfig, C.NeckConstrictionConfig])
+def test_every_number_has_both_bounds(schema):
+    for sec, cls in C._sections(schema).items():
+        for f in dataclasses.fields(cls):
+            m = f.metadata
+            if m["type"] in (int, float):
+                assert m["gt"] is not None or m["ge"] is not None, f"{sec}.{f.name}: no lower bound"
+                assert m["lt"] is not None or m["le"] is not None, f"{sec}.{f.name}: no upper bound"
+                top = m["lt"] if m["lt"] is not None else m["le"]
+                assert math.isfinite(top)
+
+
+@pytest.mark.parametrize("override, expected", [
+    ("loading.height_max=1e308", "loading.height_max = 1e+308: must be in (0, 10000] (nm)"),
+    ("axisym.points=1e23", "axisym.points = 1e+23: must be an integer in [2, 100000]"),
+    ("axisym.points=100000000000000000000000", "axisym.points = 100000000000000000000000: must be in [2, 100000]"),
+    ("geometry.patch_radius=1e308", "geometry.patch_radius = 1e+308: must be in (0, 10000] (nm)"),
+    ("loading.force_max=1e4", "loading.force_max = 10000.0: must be in (0, 1000] (pN)"),
+    ("membrane.kappa_gauss=-1e9", "membrane.kappa_gauss = -1000000000.0: must be in [-10000, 10000] (pN·nm)"),
+    ("membrane.kappa=" + "9" * 400, "membrane.kappa = <an integer of 400 digits>: must be finite in (0, 10000] (pN·nm)"),
+    ("membrane.kappa=-inf", "membrane.kappa = -inf: must be finite"),
+    ("study.kind=3", 'study.kind = 3: must be one of "tube_pulling", "neck_constriction"'),
+    ("study.kind=[1, 2]", 'study.kind = [1, 2]: must be one of'),
+    ("study.kind={a = 1}", 'study.kind = {table}: must be one of'),
+    ("membrane.kappa=[1.0]", "membrane.kappa = [1.0]: must be a number"),
+    ("membrane.kappa={x = 1}", "membrane.kappa = {table}: must be a number"),
+    ("study.title=[1]", "study.title = [1]: must be a string"),
+    ("study.models=[[1], 2]", "study.models = [[1], 2]: must be a non-empty list"),
+    ("membrane.kappa=1\nx = 2", "--set membrane.kappa=1\\nx = 2: the value must be one TOML value"),
+])
+def test_out_of_range_and_wrong_kind(override, expected):
+    assert expected in _error([override])
+
+
+@pytest.mark.parametrize("text, expected", [
+    ("study = 5\n", "study = 5: must be a table ([study])"),
+    ("[membrane]\nkappa = { a = 1 }\n", "membrane.kappa = {table}: must be a number"),
+    ("[membrane.kappa]\n", "membrane.kappa = {table}: must be a number"),
+    ('[study]\nkind = 3\n', 'study.kind = 3: must be one of'),
+    ('[study]\ntitle = "a\\nb"\n[membrane]\nkapa = 1\n', "membrane.kapa: unknown key"),
+    ("[membrane]\n\"ka\\npa\" = 1\n", "membrane.ka\\npa: unknown key"),
+    ("x = " + "9" * 5000 + "\n", "invalid TOML"),
+    ("[membrane]\nkappa = 1979-05-27\n", "membrane.kappa = datetime.date(1979, 5, 27): must be a number"),
+])
+def test_wrong_kind_in_file(tmp_path, text, expected):
+    path = tmp_path / "c.toml"
+    path.write_text(text)
+    with pytest.raises(ConfigError) as info:
+        load_config(path)
+    assert expected in str(info.value) and "\n" not in str(info.value)
+
+
+@pytest.mark.parametrize("data, expected", [
+    (b"[membrane]\nkappa = 20 # \xff\xfe\n", "not a TOML text file: invalid UTF-8 at byte 24"),
+    (bytes(range(256)), "not a TOML text file"),
+    (b"\x00\x01\x02binary", "not a TOML text file: it contains NUL bytes"),
+    (b"\x89PNG\r\n\x1a\n\x00\x00\x00\rIHDR", "not a TOML text file"),
+])
+def test_not_text(tmp_path, data, expected):
+    path = tmp_path / "binary.toml"
+    path.write_bytes(data)
+    with pytest.raises(ConfigError) as info:
+        load_config(path)
+    assert str(info.value).startswith(f"{path}: {expected}") and "\n" not in str(info.value)
+
+
+def test_string_values_round_trip_through_the_run_config():
+    title = 'quote " backslash \\ newline \n tab \t nul \x00 del \x7f é'
+    cfg = C.config_from_dict({"study": {"title": title}})
+    assert C.config_from_dict(tomllib.loads(C.dump_toml(cfg))) == cfg
+
+
+def test_undecodable_argument_is_refused():
+    # undecodable bytes in argv arrive as lone surrogates; they cannot be written to config.toml
+    assert "the value is neither TOML nor a bare word" in _error(["study.title=a\udcffb"])
+    with pytest.raises(ConfigError, match="must be valid text"):
+        C.config_from_dict({"study": {"title": "a\udcffb"}})
+
+
+def test_mesh_estimate_refuses_absurd_3d_meshes():
+    # the default mesh is ~3.5k cells estimated (3644 real, geometry.charts.annulus_chart)
+    assert 3000 < C.estimate_annulus_cells(0.2, 20.0, 0.05, 1.0) < 4000
+    message = _error(["geometry.hole_radius=5"])
+    assert message.startswith("fem.hole_mesh_size = 0.05, fem.mesh_size = 2 with geometry.hole_radius = 5")
+    assert "the 3D mesh would have about 201,157 cells (estimated; limit 50,000)" in message
+    assert "fem.mesh_size = 0.01" in _error(["fem.mesh_size=0.01", "fem.hole_mesh_size=0.01"])
+    # axisym only: no mesh, no refusal
+    assert load_config("quick", ["geometry.hole_radius=5", 'study.models=["axisym"]']).geometry.hole_radius == 5.0
+    # the benchmark's finest mesh (7.5k cells) still loads
+    assert load_config("quick", ["fem.mesh_size=0.7"]).fem.mesh_size == 0.7
