@@ -26,7 +26,7 @@ import sys
 from pathlib import Path
 from typing import Sequence
 
-from constrict.config import STUDY_KINDS, ConfigError, dump_toml, list_configs, load_config
+from constrict.config import STUDY_KINDS, ConfigError, dump_toml, list_configs, load_config, one_line
 
 logger = logging.getLogger("constrict.cli")
 
@@ -200,12 +200,31 @@ def cmd_show(args, out) -> int:
 
 
 def cmd_plot(args, out) -> int:
+    """Redraw figures/ and summary.json from the CSVs; a broken or read-only run directory is a one-line error.
+
+    The figures are drawn into a staging folder and moved in only when all of
+    them succeeded (:func:`constrict.plotting.redraw`): nothing is written half-way.
+    """
     run_dir = Path(args.run_dir)
     if not (run_dir / "config.toml").is_file():
         raise UsageError(f"{run_dir}: not a run directory (no config.toml)")
-    cfg = load_config(run_dir / "config.toml")
+    config_path = run_dir / "config.toml"
+    try:
+        cfg = load_config(config_path)
+    except ConfigError as exc:
+        message = str(exc)
+        raise UsageError(message if message.startswith(str(config_path)) else f"{config_path}: {message}") from None
     driver = _driver(cfg)
-    driver.plot(run_dir, cfg)
+    from constrict.plotting import redraw
+
+    try:
+        redraw(run_dir, lambda stage: driver.plot(stage, cfg))
+    except OSError as exc:
+        where = exc.filename or run_dir
+        raise UsageError(f"{where}: cannot write the figures: {exc.strerror or exc}") from None
+    except Exception as exc:  # noqa: BLE001 - a broken run directory: damaged CSV, missing column...
+        logger.debug("plot failed", exc_info=True)
+        raise UsageError(f"{run_dir}: cannot redraw, nothing written: {str(exc) or type(exc).__name__}") from None
     print(f"figures: {run_dir / 'figures'}", file=out)
     return 0
 
@@ -317,7 +336,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         args = build_parser().parse_args(argv)
     except UsageError as exc:
-        print(f"constrict: error: {exc}", file=sys.stderr)
+        print(f"constrict: error: {one_line(str(exc))}", file=sys.stderr)
         return 2
     comm = _comm() if args.command == "run" else None
     is_root = comm is None or comm.rank == 0
@@ -334,7 +353,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         raise UsageError(f"unknown command {args.command!r}")  # pragma: no cover
     except (ConfigError, UsageError) as exc:
         if is_root:
-            print(f"constrict: error: {exc}", file=sys.stderr)
+            print(f"constrict: error: {one_line(str(exc))}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         return 130

@@ -7,29 +7,113 @@ from __future__ import annotations
 
 import csv
 import math
+import os
+import shutil
+import tempfile
 from pathlib import Path
-from typing import Mapping, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
-__all__ = ["read_csv", "plateau_force", "plateau_radius", "plot_force_height", "plot_profiles",
+__all__ = ["read_csv", "CsvError", "redraw", "plateau_force", "plateau_radius", "plot_force_height", "plot_profiles",
            "plot_energies", "MODEL_STYLE"]
 
 #: line style per model, so every figure draws a model the same way
 MODEL_STYLE = {"axisym": dict(color="C0", label="axisymmetric"), "3d": dict(color="C3", label="3D FEM")}
 
 
+class CsvError(ValueError):
+    """A run's CSV that cannot be read as numbers (truncated, non-numeric, a missing column); one line."""
+
+
+class _Columns(dict):
+    """Columns by name; a missing one is a :class:`CsvError` naming the file (not a bare KeyError)."""
+
+    def __init__(self, path: Path, cols: dict):
+        super().__init__(cols)
+        self.path = path
+
+    def __missing__(self, key):
+        raise CsvError(f"{self.path.name}: no column {key!r} (columns: {', '.join(self) or 'none'})")
+
+
 def read_csv(path: str | Path) -> dict[str, "np.ndarray"]:
-    """Columns of a CSV with a header row, as float arrays (empty file → empty arrays)."""
+    """Columns of a CSV with a header row, as float arrays (empty file → empty arrays).
+
+    Every row must have one value per column, each a number (``""`` and
+    ``None`` read as NaN); otherwise :class:`CsvError` says which line.
+    """
     import numpy as np
 
-    with open(path, newline="") as fh:
-        rows = list(csv.reader(fh))
+    path = Path(path)
+    try:
+        with open(path, newline="", encoding="utf-8") as fh:
+            rows = list(csv.reader(fh))
+    except UnicodeDecodeError as exc:
+        raise CsvError(f"{path.name}: not a text file (invalid UTF-8 at byte {exc.start})") from None
+    except csv.Error as exc:
+        raise CsvError(f"{path.name}: not a CSV file: {exc}") from None
     if not rows:
         return {}
     header, body = rows[0], rows[1:]
-    cols = {}
-    for j, name in enumerate(header):
-        cols[name] = np.array([float(r[j]) if r[j] not in ("", "None") else math.nan for r in body])
-    return cols
+    values = []
+    for line, row in enumerate(body, start=2):
+        if len(row) != len(header):
+            raise CsvError(f"{path.name}: line {line}: {len(row)} values for {len(header)} columns "
+                           f"(truncated or damaged file)")
+        try:
+            values.append([float(v) if v not in ("", "None") else math.nan for v in row])
+        except ValueError:
+            bad = next(v for v in row if v not in ("", "None") and not _is_number(v))
+            raise CsvError(f"{path.name}: line {line}: {bad[:40]!r} is not a number") from None
+    table = np.array(values, dtype=float).reshape(len(body), len(header))
+    return _Columns(path, {name: table[:, j].copy() for j, name in enumerate(header)})
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def redraw(run_dir: str | Path, draw: Callable[[Path], Any]) -> Any:
+    """Call ``draw(stage)`` on a staging view of ``run_dir``, then move what it wrote into ``run_dir``.
+
+    The stage (a hidden folder inside ``run_dir``) links every input of the run
+    and holds a copy of ``summary.json``; ``draw`` writes ``figures/*`` and
+    ``summary.json`` there. Only when it succeeded are they moved in, each file
+    with an atomic rename, so a failing ``draw`` (a broken CSV) or a read-only
+    run directory changes nothing. Raises ``OSError`` / ``CsvError`` / what
+    ``draw`` raises; the stage is always removed.
+    """
+    run_dir = Path(run_dir)
+    figures = run_dir / "figures"
+    if figures.exists() and not figures.is_dir():
+        raise CsvError(f"{figures}: exists and is not a directory")
+    for target in (run_dir, figures, run_dir / "summary.json"):
+        if target.exists() and not os.access(target, os.W_OK):
+            raise PermissionError(13, "not writable", str(target))
+    stage = Path(tempfile.mkdtemp(prefix=".redraw-", dir=run_dir))  # fails on a read-only run_dir
+    try:
+        for entry in run_dir.iterdir():
+            if entry == stage or entry.name in ("figures",) or entry.name.startswith(".redraw-"):
+                continue
+            if entry.name == "summary.json":
+                shutil.copyfile(entry, stage / entry.name)
+            else:
+                (stage / entry.name).symlink_to(entry.resolve())
+        result = draw(stage)
+        new_figures = sorted((stage / "figures").iterdir()) if (stage / "figures").is_dir() else []
+        if new_figures:
+            figures.mkdir(exist_ok=True)
+        for path in new_figures:
+            os.replace(path, figures / path.name)
+        summary = stage / "summary.json"
+        if summary.is_file() and not summary.is_symlink():
+            os.replace(summary, run_dir / "summary.json")
+        return result
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
 
 
 def plateau_force(kappa: float, sigma: float) -> float:

@@ -305,3 +305,105 @@ def test_shipped_config_runs(name, constrict_cmd, tmp_path):
     res = constrict_cmd("run", name, "-q", "--outdir", tmp_path / "run", cwd=tmp_path, timeout=3600)
     assert res.returncode == 0, res.stderr
     assert json.loads((tmp_path / "run" / "metadata.json").read_text())["status"] == "ok"
+
+
+# ---------------------------------------------------------------------------
+# `constrict plot` on a broken run directory: one line, exit 2, nothing written
+# ---------------------------------------------------------------------------
+def _snapshot(run_dir: Path) -> dict:
+    return {str(p.relative_to(run_dir)): p.read_bytes() for p in sorted(run_dir.rglob("*")) if p.is_file()}
+
+
+def _truncate(path: Path) -> None:
+    text = path.read_text()
+    path.write_text(text[: len(text) - len(text.splitlines()[-1]) // 2 - 1])
+
+
+def _non_numeric(path: Path) -> None:
+    lines = path.read_text().splitlines()
+    lines[3] = "abc" + lines[3][lines[3].index(","):]
+    path.write_text("\n".join(lines) + "\n")
+
+
+def _drop_column(path: Path) -> None:
+    table = rows(path)
+    with open(path, "w", newline="") as fh:
+        writer = csv.DictWriter(fh, [c for c in table[0] if c != "bending_energy_pNnm"], extrasaction="ignore")
+        writer.writeheader()
+        writer.writerows(table)
+
+
+@pytest.mark.parametrize("damage, file, message", [
+    (_truncate, "series_axisym.csv", "series_axisym.csv: line 24: 5 values for 9 columns (truncated or damaged file)"),
+    (_non_numeric, "series_axisym.csv", "series_axisym.csv: line 4: 'abc' is not a number"),
+    (_drop_column, "series_axisym.csv", "series_axisym.csv: no column 'bending_energy_pNnm'"),
+    (lambda p: p.write_bytes(b"\x89PNG\x00\xff" * 10), "profile_axisym.csv", "profile_axisym.csv: not a text file"),
+    (lambda p: p.write_text("[membrane\n"), "config.toml", "config.toml: invalid TOML"),
+    (lambda p: p.write_text("[membrane]\nkappa = -1\n"), "config.toml",
+     "config.toml: membrane.kappa = -1.0: must be in (0, 10000]"),
+])
+def test_plot_broken_run_dir_is_one_line_and_writes_nothing(axisym_run, tmp_path, capsys, damage, file, message):
+    import shutil
+
+    run_dir = tmp_path / "run"
+    shutil.copytree(axisym_run[0], run_dir)
+    damage(run_dir / file)
+    before = _snapshot(run_dir)
+    rc = cli.main(["plot", str(run_dir)])
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert err.count("\n") == 1 and err.startswith("constrict: error: ") and "Traceback" not in err, err
+    assert message in err, err
+    assert _snapshot(run_dir) == before   # nothing written, nothing left behind
+    assert not [p for p in run_dir.iterdir() if p.name.startswith(".")]  # no staging folder left
+
+
+def test_plot_read_only_run_dir(axisym_run, constrict_cmd):
+    """A read-only run directory (as root: run as user nobody, root writes anywhere)."""
+    import os
+    import shutil
+    import tempfile
+
+    as_nobody: list[str] = []
+    if os.geteuid() == 0:
+        setpriv = shutil.which("setpriv")
+        if setpriv is None:
+            pytest.skip("root without setpriv: cannot make a directory read-only")
+        as_nobody = [setpriv, "--reuid=65534", "--regid=65534", "--clear-groups"]
+    top = Path(tempfile.mkdtemp(prefix="constrict-ro-"))  # pytest's tmp_path is root-only (0700)
+    try:
+        top.chmod(0o755)
+        run_dir = top / "run"
+        shutil.copytree(axisym_run[0], run_dir)
+        before = _snapshot(run_dir)
+        for path in [run_dir, *run_dir.rglob("*")]:
+            path.chmod(0o555 if path.is_dir() else 0o444)
+        if as_nobody:
+            from conftest import _env
+
+            import subprocess
+
+            res = subprocess.run([*as_nobody, sys.executable, "-m", "constrict.cli", "plot", str(run_dir)],
+                                 env={**_env(), "HOME": str(top), "MPLCONFIGDIR": str(top)},
+                                 capture_output=True, text=True, timeout=120)
+        else:
+            res = constrict_cmd("plot", run_dir)
+        assert res.returncode == 2, res.stderr
+        assert res.stderr.count("\n") == 1 and "Traceback" not in res.stderr, res.stderr
+        assert res.stderr.startswith(f"constrict: error: {run_dir}: cannot write the figures: not writable")
+        assert _snapshot(run_dir) == before
+    finally:
+        for path in top.rglob("*"):
+            path.chmod(0o755)
+        shutil.rmtree(top)
+
+
+def test_plot_in_place_of_a_good_run_replaces_the_figures(axisym_run, tmp_path, capsys):
+    import shutil
+
+    run_dir = tmp_path / "run"
+    shutil.copytree(axisym_run[0], run_dir)
+    (run_dir / "figures" / "force_height.png").write_bytes(b"old")
+    assert cli.main(["plot", str(run_dir)]) == 0
+    assert (run_dir / "figures" / "force_height.png").read_bytes()[:4] == b"\x89PNG"
+    assert not [p for p in run_dir.iterdir() if p.name.startswith(".")]
