@@ -6,6 +6,7 @@
     constrict list
     constrict show CONFIG [--set ...]      # the resolved config, as run would write it
     constrict plot RUN_DIR
+    constrict movie RUN_DIR                # 3D pictures and a movie of the run's fields (pyvista)
 
 CONFIG is a path or the name of a shipped config (``constrict list``).
 Bad input (a config that does not validate, an unknown config, a used
@@ -164,6 +165,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     p_plot = sub.add_parser("plot", parents=[common], help="redraw the figures and summary of a finished run")
     p_plot.add_argument("run_dir", metavar="RUN_DIR")
+
+    p_movie = sub.add_parser("movie", parents=[common], help="3D pictures and a movie of a run's field files (pyvista)")
+    p_movie.add_argument("run_dir", metavar="RUN_DIR")
     return parser
 
 
@@ -196,6 +200,23 @@ def cmd_list(args, out) -> int:
 def cmd_show(args, out) -> int:
     cfg = load_config(args.config, args.overrides)
     out.write(dump_toml(cfg, header=f"config '{cfg.name}', resolved"))
+    return 0
+
+
+def cmd_movie(args, out) -> int:
+    """Frames, last 3D picture and movie of every field series of a run (constrict.render)."""
+    run_dir = Path(args.run_dir)
+    if not (run_dir / "config.toml").is_file():
+        raise UsageError(f"{run_dir}: not a run directory (no config.toml)")
+    cfg = load_config(run_dir / "config.toml")
+    from constrict.render import RenderUnavailable
+
+    try:
+        written = _driver(cfg).movie(run_dir, cfg)
+    except (RenderUnavailable, FileNotFoundError) as exc:
+        raise UsageError(f"{run_dir}: {exc}") from None
+    for path in written:
+        print(f"written: {path}", file=out)
     return 0
 
 
@@ -326,8 +347,8 @@ def _print_locations(run, cfg, out) -> None:
     print(f"run directory: {run.path}", file=out)
     if (run.path / "figures").is_dir():
         print(f"figures:       {run.path / 'figures'}", file=out)
-    if (run.path / "fields" / "surface.pvd").exists():
-        print(f"fields:        {run.path / 'fields' / 'surface.pvd'} (open in ParaView)", file=out)
+    for series in sorted((run.path / "fields").glob("*.xdmf")) + sorted((run.path / "fields").glob("*.pvd")):
+        print(f"fields:        {series} (open in ParaView)", file=out)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -348,6 +369,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return cmd_list(args, out)
         if args.command == "show":
             return cmd_show(args, out)
+        if args.command == "movie":
+            return cmd_movie(args, out)
         if args.command == "plot":
             return cmd_plot(args, out)
         raise UsageError(f"unknown command {args.command!r}")  # pragma: no cover

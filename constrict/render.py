@@ -36,7 +36,7 @@ import numpy as np
 from constrict.fields import Surface, read_series
 
 __all__ = ["RenderUnavailable", "render_run", "render_series", "write_movie", "probe_offscreen",
-           "INSTALL_HINT"]
+           "render_in_subprocess", "INSTALL_HINT"]
 
 log = logging.getLogger(__name__)
 
@@ -151,35 +151,31 @@ def render_series(steps: Sequence[tuple[float, Surface]], frame_dir: Path, *, ti
     lo, hi = bounds.min(axis=0), bounds.max(axis=0)
     clim = colour_range(steps)
     cmap = "coolwarm" if clim[0] < 0.0 < clim[1] else "viridis"
-    plotter = pv.Plotter(off_screen=True, window_size=WINDOW)
-    plotter.set_background("white")
     # a fixed camera on the box of all steps: isometric view of its centre
     centre = 0.5 * (lo + hi)
     extent = float(np.linalg.norm(hi - lo)) or 1.0
-    camera = [tuple(centre + extent * np.array([1.0, -1.2, 0.8])), tuple(centre), (0.0, 0.0, 1.0)]
+    camera = [tuple(centre + extent * np.array([1.4, -1.7, 1.1])), tuple(centre), (0.0, 0.0, 1.0)]
     frames = []
-    try:
-        for k, (time, surface) in enumerate(steps):
-            grid = _grid(surface)
+    for k, (time, surface) in enumerate(steps):
+        # a new plotter per frame: reusing one and swapping its actors crashed VTK 9.7's
+        # scalar bar (a bad_alloc in its label layout) on the second frame
+        plotter = pv.Plotter(off_screen=True, window_size=WINDOW)
+        try:
+            plotter.set_background("white")
             scalars = SCALAR if _scalar_of(surface) is not None else None
-            actor = plotter.add_mesh(grid, scalars=scalars, clim=clim, cmap=cmap, smooth_shading=True,
-                                     show_scalar_bar=False, color=None if scalars else "lightgray")
-            bar = None
-            if scalars:
-                bar = plotter.add_scalar_bar("mean curvature H (1/nm)", color="black", n_labels=5, fmt="%.3f")
-            text = plotter.add_text(f"{title}\n{time_label} = {time:.4g}" if title else f"{time_label} = {time:.4g}",
-                                    font_size=11, color="black")
+            plotter.add_mesh(_grid(surface), scalars=scalars, clim=clim, cmap=cmap, smooth_shading=True,
+                             color=None if scalars else "lightgray", show_scalar_bar=bool(scalars),
+                             scalar_bar_args={"title": "mean curvature H (1/nm)", "color": "black",
+                                              "n_labels": 5})
+            label = f"{time_label} = {time:.4g}"
+            plotter.add_text(f"{title}\n{label}" if title else label, font_size=11, color="black")
             plotter.camera_position = camera
             plotter.camera.view_angle = 30.0
             path = frame_dir / f"frame_{k:05d}.png"
             plotter.screenshot(str(path))
             frames.append(path)
-            plotter.remove_actor(actor)
-            plotter.remove_actor(text)
-            if bar is not None and plotter.scalar_bars:
-                plotter.remove_scalar_bar()
-    finally:
-        plotter.close()
+        finally:
+            plotter.close()
     return frames
 
 
@@ -266,3 +262,23 @@ def render_run(run_dir: Path, *, time_label: str = "load", sections: dict[str, f
                                          time_label=time_label, title=title or name))
         log.info("%s: %d frames, %s", name, len(frames), ", ".join(p.name for p in written[-2:]))
     return written
+
+
+def render_in_subprocess(run_dir: Path, timeout: float = 1800.0) -> tuple[bool, str]:
+    """``constrict movie RUN_DIR`` in a child process: what ``output.movie`` runs at the end of a run.
+
+    Measured: VTK 9.7 (PyPI) aborts (std::bad_alloc in its scalar-bar layout)
+    when it renders in a process that has loaded dolfinx and PETSc, while the
+    same frames render in a fresh process. A child keeps that, and any driver
+    crash, away from the run, whose results are complete by then. Returns
+    (ok, the child's last stderr line or its stdout).
+    """
+    cmd = [sys.executable, "-m", "constrict.cli", "movie", str(run_dir), "-q"]
+    try:
+        res = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
+    except subprocess.TimeoutExpired:
+        return False, f"constrict movie timed out after {timeout:.0f} s"
+    if res.returncode == 0:
+        return True, res.stdout.strip()
+    lines = [line for line in res.stderr.strip().splitlines() if line.strip()]
+    return False, (lines[-1] if lines else f"constrict movie exited with status {res.returncode}")

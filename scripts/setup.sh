@@ -3,7 +3,9 @@
 # sees them, and the project installed (editable) in it. Idempotent, and fast
 # (well under a second) when nothing is missing.
 #
-#   1. Debian packages (dolfinx, gmsh, PETSc/SLEPc, scipy, matplotlib, venv, make):
+#   1. Debian packages (dolfinx, gmsh, PETSc/SLEPc, scipy, matplotlib, meshio + h5py for the
+#      field files, hypothesis for the fuzz test, venv, make; with the viz extra also the
+#      off-screen OpenGL that pyvista renders with: Mesa's EGL and OSMesa):
 #      checked with dpkg-query; only if one is missing: apt-get update + install
 #      (through sudo when not root). Same names on Debian 12 and 13.
 #   2. .venv: /usr/bin/python3 -m venv --system-site-packages .venv, (re)created
@@ -11,18 +13,22 @@
 #      from a Debian 13 chroot through a bind mount).
 #   3. pip install -e '.[test]' into .venv, only when pyproject.toml (or the
 #      interpreter) changed since the last install: a stamp file .venv/.constrict-stamp
-#      holds their hash. The `viz` extra (pyvista, imageio) is never needed by
-#      the tests: SETUP_EXTRAS=test,viz scripts/setup.sh adds it.
+#      holds their hash. The `viz` extra (pyvista with PyPI's VTK, imageio, imageio-ffmpeg)
+#      gives the 3D pictures and movies; it is installed by default, so the rendering tests
+#      run (SETUP_EXTRAS=test leaves it out: those tests are then skipped, with the reason).
 #
-# Environment: VENV (default .venv), SETUP_EXTRAS (default test).
+# Environment: VENV (default .venv), SETUP_EXTRAS (default test,viz; SETUP_EXTRAS=test: no pictures).
 set -euo pipefail
 
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 VENV=${VENV:-.venv}
-EXTRAS=${SETUP_EXTRAS:-test}
+EXTRAS=${SETUP_EXTRAS:-test,viz}
 PYTHON=/usr/bin/python3
 PKGS=(python3-dolfinx-real python3-gmsh python3-petsc4py-real python3-slepc4py-real libopenblas0-pthread
-      python3-scipy python3-matplotlib python3-venv make)
+      python3-scipy python3-matplotlib python3-meshio python3-h5py python3-hypothesis python3-venv make)
+# Off-screen rendering for the viz extra (measured: PyPI's VTK 9.7 draws through EGL with
+# Mesa's software driver, and through OSMesa; constrict.render probes which one works)
+if [[ ,$EXTRAS, == *,viz,* ]]; then PKGS+=(libegl1 libegl-mesa0 libgl1-mesa-dri libosmesa6); fi
 
 note() { echo "setup: $*" >&2; }
 die()  { echo "setup: error: $*" >&2; exit 1; }

@@ -149,8 +149,6 @@ def run_case(cfg, run, case: str) -> dict:
         finally:
             if surfaces is not None:
                 surfaces.close()
-        if surfaces is not None and cfg.output.movie:
-            _render_case(run, case)
     limits = [dict(kind=lp.kind, collar_radius_nm=lp.collar_radius, constriction_nm=lp.constriction,
                    line_load_pN_per_nm=lp.line_load, pressure_pN_per_nm2=lp.pressure, energy_pNnm=lp.energy,
                    near_point=lp.index) for lp in curve.limits]
@@ -202,17 +200,6 @@ def movie(run_dir: Path, cfg, cases=None) -> list[Path]:
     return written
 
 
-def _render_case(run, case: str) -> None:
-    """output.movie: the pictures of one case at the end of its trace; a missing renderer only warns."""
-    from constrict.render import RenderUnavailable
-
-    try:
-        written = movie(run.path, run.config, cases=[case])
-        run.log.info("%s: pictures and movie: %s", case, ", ".join(p.name for p in written))
-    except RenderUnavailable as exc:
-        run.log.warning("%s: no 3D pictures: %s", case, exc)
-
-
 def run(cfg, run) -> dict:
     """Trace every case; a failing case does not stop the others (the run fails at the end).
 
@@ -252,6 +239,14 @@ def run(cfg, run) -> dict:
                 run.log.error("figures after the interrupt failed: %s", exc)
     if interrupt is not None:
         raise interrupt
+    if run.is_root and cfg.output.movie and cfg.output.fields and cases:
+        from constrict.render import render_in_subprocess
+
+        ok, message = render_in_subprocess(run.path)
+        if ok:
+            run.log.info("pictures and movies:\n%s", message)
+        else:   # a missing renderer is a warning, not a failed run
+            run.log.warning("no 3D pictures: %s", message)
     if failures:
         raise CaseFailed("; ".join(failures))
     return summary

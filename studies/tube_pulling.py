@@ -198,13 +198,13 @@ def run_3d(cfg, run) -> None:
         raise ModelFailed("3d: the continuation yielded no converged step")
     run.log.info("3d: %d steps, final load %.4g", step, last_load)
     if cfg.output.movie and fields is not None and run.is_root:
-        from constrict.render import RenderUnavailable
+        from constrict.render import render_in_subprocess
 
-        try:
-            written = movie(run.path, cfg)
-            run.log.info("3d pictures and movie: %s", ", ".join(str(p.relative_to(run.path)) for p in written))
-        except RenderUnavailable as exc:   # a missing renderer is a warning, not a failed run
-            run.log.warning("no 3D pictures: %s", exc)
+        ok, message = render_in_subprocess(run.path)
+        if ok:
+            run.log.info("3d pictures and movie:\n%s", message)
+        else:   # a missing renderer is a warning, not a failed run
+            run.log.warning("no 3D pictures: %s", message)
 
 
 def movie(run_dir: Path, cfg) -> list:

@@ -33,3 +33,32 @@ def constrict_cmd():
                               env=_env(), capture_output=True, text=True, timeout=timeout)
 
     return run
+
+
+def mpirun_prefix(n: int) -> list[str]:
+    """``mpirun -n N`` with what this machine needs: --oversubscribe (2 cores, maybe fewer
+    slots) and --allow-run-as-root when root (CI runs as root)."""
+    import shutil
+
+    exe = shutil.which("mpirun") or shutil.which("mpiexec")
+    if exe is None:
+        pytest.fail("mpirun not found: scripts/setup.sh installs openmpi-bin with dolfinx")
+    cmd = [exe, "-n", str(n), "--oversubscribe"]
+    if hasattr(os, "geteuid") and os.geteuid() == 0:
+        cmd.append("--allow-run-as-root")
+    return cmd
+
+
+@pytest.fixture(scope="session")
+def run_constrict():
+    """``run_constrict(args, outdir, nprocs=1, env=None)`` → CompletedProcess of ``constrict run``
+    (under ``mpirun -n nprocs`` when nprocs > 1), in the repo's environment."""
+
+    def run(args, outdir, nprocs: int = 1, env: dict | None = None, timeout: float = 900):
+        cmd = [sys.executable, "-m", "constrict.cli", "run", *map(str, args), "--outdir", str(outdir), "-q"]
+        if nprocs > 1:
+            cmd = mpirun_prefix(nprocs) + cmd
+        full_env = {**_env(), **(env or {})}
+        return subprocess.run(cmd, env=full_env, capture_output=True, text=True, timeout=timeout)
+
+    return run
