@@ -255,6 +255,13 @@ def test_neck_cap_config_runs(tmp_path):
     assert rc == 0
     summary = json.loads((out / "summary.json").read_text())
     assert summary["cases"]["cap"]["points"] >= 20
-    assert (out / "series_cap.csv").exists() and (out / "fields" / "cap.pvd").exists()
+    assert (out / "series_cap.csv").exists()
+    # the revolved surfaces at the saved points, one XDMF series (time = constriction)
+    from constrict.fields import read_series
+
+    profiles = sorted((out / "profiles").glob("cap_*.csv"))
+    steps = list(read_series(out / "fields" / "cap.xdmf"))
+    assert len(steps) == len(profiles) >= 2 and steps[0][0] == 0.0
+    assert all(s.cell_type == "quad" and "mean_curvature_per_nm" in s.point_data for _, s in steps)
     assert {p.name for p in (out / "figures").glob("*.png")} >= {"load_constriction.png", "stiffness.png",
                                                                 "energy.png", "shapes_cap.png"}
