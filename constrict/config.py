@@ -210,6 +210,8 @@ TENSION_MAX = 100.0
 LENGTH_MAX = 1e4
 #: small lengths (holes, collar strip height and edge width): 1 µm
 HOLE_MAX = 1e3
+#: collar band areas: 1e8 nm² = 100 µm², more than a whole cell's surface
+AREA_MAX = 1e8
 #: element sizes: 1 µm (an element larger than the patch is already meaningless)
 MESH_SIZE_MAX = 1e3
 #: axial forces: tethers pull with 1-100 pN, optical traps reach < 1 nN
@@ -410,6 +412,10 @@ class NeckMembraneSection:
 
     kappa: float = param(160.0, type=float, units="pN·nm", gt=0.0, le=KAPPA_MAX, doc="bending modulus κ, standard convention")
     sigma: float = param(0.2, type=float, units="pN/nm", gt=0.0, le=TENSION_MAX, doc="boundary tension σ")
+    spontaneous_curvature: float = param(0.0, type=float, units="1/nm", ge=-CURVATURE_MAX, le=CURVATURE_MAX,
+                                         doc="spontaneous curvature C0, W = (κ/2)(2H − C0)², C0 > 0 favours the tube")
+    kappa_gauss: float = param(0.0, type=float, units="pN·nm", ge=-KAPPA_MAX, le=KAPPA_MAX,
+                               doc="Gaussian modulus κ_G: every boundary angle is fixed, so only a constant 2πκ_G[cos ψ] in the energy")
 
 
 @dataclass(frozen=True)
@@ -428,6 +434,10 @@ class NeckGeometrySection:
                                     doc='whole tubule: tip height "fixed" (force unknown) or "free" (force kept)')
     hole_radius: float = param(0.2, type=float, units="nm", gt=0.0, le=HOLE_MAX,
                                doc="tubule tip hole and cap pole hole radius; < radius")
+    total_area: str = param("free", type=str, choices=("free", "fixed"),
+                            doc='base and tubule: "free" (base: tube end at z = base_height; tubule: flat edge at '
+                                'r = outer_radius) or "fixed" (the study\'s SI: total area fixed at the unpinched '
+                                "shape's, the base's end height / the tubule's edge radius free)")
 
 
 @dataclass(frozen=True)
@@ -436,6 +446,18 @@ class CollarSection:
 
     height: float = param(1.0, type=float, units="nm", gt=0.0, le=HOLE_MAX, doc="strip height h (line load = pressure × h)")
     edge_width: float = param(0.25, type=float, units="nm", gt=0.0, le=HOLE_MAX, doc="tanh edge width w")
+    measure: str = param("height", type=str, choices=("height", "area"),
+                         doc='"height": strip of height h in arc length at the position height; "area": the study\'s '
+                             "f_pinch, a band in the area from the first edge at the area of the position height")
+    side: str = param("centred", type=str, choices=("centred", "below", "above"),
+                      doc='band centred on the pinch point, or ending at it ("below": on the flat-edge side, f_pinch of the base)')
+    area_fraction: float = param(0.005, type=float, gt=0.0, le=0.5,
+                                 doc="area band: its area as a fraction of the total (study Fig. S5: 1/200)")
+    area: float = param(0.0, type=float, units="nm²", ge=0.0, le=AREA_MAX, doc="area band: its area; 0 = use area_fraction")
+    sharpness: float = param(20.0, type=float, gt=0.0, le=1e4,
+                             doc="area band: tanh sharpness g in the study's α = a/2πR0² (R0 = radius; tubule: outer_radius)")
+    sharpness_width: float = param(0.0, type=float, units="nm²", ge=0.0, le=AREA_MAX,
+                                   doc="area band: tanh width in nm²; 0 = use sharpness (width 2πR0²/g)")
     direction: str = param("radial", type=str, choices=("radial", "normal"),
                            doc='"radial" (the study\'s code) or "normal" (follower pressure)')
     cap_position: float = param(0.0, type=float, units="nm", ge=0.0, le=LENGTH_MAX,
@@ -488,8 +510,48 @@ class NeckConstrictionConfig:
     output: NeckOutputSection = field(default_factory=NeckOutputSection)
     name: str = field(default="config", compare=False)
 
+    #: one key may take a list of values (a sweep: one curve per value, into the same run)
+    SWEEPS = True
+
+    def sweep(self) -> tuple[str, tuple] | None:
+        """("section.key", values) of the swept key, or None."""
+        found = []
+        for f in dataclasses.fields(self):
+            if f.name == "name":
+                continue
+            section = getattr(self, f.name)
+            for sf in dataclasses.fields(section):
+                value = getattr(section, sf.name)
+                if is_sweep(value, sf.metadata):
+                    found.append((f"{f.name}.{sf.name}", value))
+        if len(found) > 1:
+            raise ConfigError("only one key may take a list of values (a sweep); got "
+                              + ", ".join(f"{k} = {_fmt(list(v))}" for k, v in found))
+        return found[0] if found else None
+
+    def at(self, value: Any) -> "NeckConstrictionConfig":
+        """This config with the swept key set to ``value``."""
+        key, _ = self.sweep()
+        sec, name = key.split(".")
+        return dataclasses.replace(self, **{sec: dataclasses.replace(getattr(self, sec), **{name: value})})
+
+    def expanded(self) -> list[tuple[Any, "NeckConstrictionConfig"]]:
+        """[(value, config)] per sweep value; [(None, self)] without a sweep."""
+        sweep = self.sweep()
+        return [(None, self)] if sweep is None else [(v, self.at(v)) for v in sweep[1]]
+
     def check(self) -> None:
-        """Cross-field rules, each a one-line :class:`ConfigError`."""
+        """Cross-field rules, each a one-line :class:`ConfigError` (for every value of a sweep)."""
+        sweep = self.sweep()
+        if sweep is None:
+            return self._check_one()
+        for value in sweep[1]:
+            try:
+                self.at(value)._check_one()
+            except ConfigError as exc:
+                raise ConfigError(f"with {sweep[0]} = {_toml_value(value)}: {exc}") from None
+
+    def _check_one(self) -> None:
         g, c, k = self.geometry, self.collar, self.continuation
         if g.hole_radius >= g.radius:
             raise ConfigError(f"geometry.hole_radius = {g.hole_radius:g} must be < geometry.radius = {g.radius:g} (nm)")
@@ -529,14 +591,41 @@ def _sections(schema: type) -> dict[str, type]:
     return {f.name: f.default_factory().__class__ for f in dataclasses.fields(schema) if f.name != "name"}
 
 
-def _build_section(name: str, cls: type, raw: Any):
+#: most values of one sweep (one curve each)
+SWEEP_MAX = 100
+
+
+def _check_sweep(key: str, value: Any, meta: Mapping[str, Any]) -> tuple:
+    """A sweep: a list given for a key that is not itself a list; every item checked by the key's own rules."""
+    if not value:
+        raise ConfigError(f"{key} = []: a sweep needs at least one value")
+    if len(value) > SWEEP_MAX:
+        raise ConfigError(f"{key} = {_fmt(value)}: a sweep takes at most {SWEEP_MAX} values")
+    items = tuple(_check_value(f"{key}[{i}]", v, meta) for i, v in enumerate(value))
+    if len(set(items)) != len(items):
+        raise ConfigError(f"{key} = {_fmt(value)}: the sweep values must be distinct")
+    return items
+
+
+def is_sweep(value: Any, meta: Mapping[str, Any]) -> bool:
+    """A field value that is a sweep (a tuple for a field not declared as a list)."""
+    return meta["type"] is not list and isinstance(value, tuple)
+
+
+def _build_section(name: str, cls: type, raw: Any, sweeps: bool = False):
     if not isinstance(raw, dict):
         raise ConfigError(f"{name} = {_fmt(raw)}: must be a table ([{name}])")
     fields = {f.name: f for f in dataclasses.fields(cls)}
     for key in raw:
         if not isinstance(key, str) or key not in fields:
             raise ConfigError(f"{name}.{key}: unknown key; allowed: {', '.join(fields)}")
-    values = {key: _check_value(f"{name}.{key}", raw[key], fields[key].metadata) for key in raw}
+    values = {}
+    for key in raw:
+        meta = fields[key].metadata
+        if sweeps and meta["type"] is not list and isinstance(raw[key], list):
+            values[key] = _check_sweep(f"{name}.{key}", raw[key], meta)
+        else:
+            values[key] = _check_value(f"{name}.{key}", raw[key], meta)
     return cls(**values)
 
 
@@ -553,7 +642,8 @@ def config_from_dict(raw: Mapping[str, Any], name: str = "config"):
     for sec in raw:
         if not isinstance(sec, str) or sec not in sections:
             raise ConfigError(f"{sec}: unknown section; allowed: {', '.join(sections)}")
-    built = {sec: _build_section(sec, cls, raw.get(sec, {})) for sec, cls in sections.items()}
+    sweeps = getattr(schema, "SWEEPS", False)
+    built = {sec: _build_section(sec, cls, raw.get(sec, {}), sweeps) for sec, cls in sections.items()}
     cfg = schema(**built, name=name)
     cfg.check()
     return cfg

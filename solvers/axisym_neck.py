@@ -90,13 +90,15 @@ from typing import Callable, List, Optional, Sequence, Tuple
 import numpy as np
 from scipy.integrate import solve_bvp
 
+from weakforms import collar as collar_band
+
 from .continuation import (ContinuationError, CorrectionFailed, CurvePoint,
                            arclength_residual, pseudo_arclength)
 
 logger = logging.getLogger(__name__)
 
 __all__ = ["Collar", "NeckSetup", "NeckState", "NeckSolveError", "unpinched", "solve_load",
-           "solve_radius", "trace_constriction", "NeckCurve", "LimitPoint", "CASES"]
+           "solve_radius", "trace_constriction", "NeckCurve", "LimitPoint", "CASES", "area_collar"]
 
 CASES = ("cap", "tube", "base", "tubule")
 R, Z, PSI, MOM, GAM, ETA, LAM, AREA = range(8)
@@ -117,33 +119,42 @@ class NeckSolveError(RuntimeError):
 
 @dataclass(frozen=True)
 class Collar:
-    """Collar force strip: height (nm), centre location, tanh edge width (nm), direction."""
+    """Collar force band (weakforms.collar.band): width, pinch point, tanh edge width, side, direction.
+
+    measure "height" or "arclength": ``height`` and ``edge_width`` in nm, ``position`` the z of
+    the pinch point or its arc length from the first edge (nm).  measure "area" (the study's
+    f_pinch): the band is in the area a from the first edge (da = 2π r ds), ``height`` is the band
+    area (nm²), ``edge_width`` the tanh width w (nm²; the study's g is w = 2π R0²/g) and
+    ``position`` the area of the pinch point from the first edge (nm²).  ``side``: "centred" on
+    the pinch point, or ending at it ("below": on the side of the first edge, as f_pinch; "above").
+    """
 
     height: float = 1.0
-    position: float = 50.0          # nm: z of the centre ("height") or arc length from the start
-    measure: str = "height"         # "height" | "arclength"
-    edge_width: float = 0.25        # nm, w of the tanh edges
+    position: float = 50.0
+    measure: str = "height"         # "height" | "arclength" | "area"
+    edge_width: float = 0.25
     direction: str = "radial"       # "radial" | "normal"
+    side: str = "centred"           # "centred" | "below" | "above"
 
     def __post_init__(self):
         if not self.height > 0 or not self.edge_width > 0:
             raise ValueError("collar height and edge width must be positive")
-        if self.measure not in ("height", "arclength"):
-            raise ValueError(f"collar measure must be 'height' or 'arclength', got {self.measure!r}")
+        if self.measure not in ("height", "arclength", "area"):
+            raise ValueError(f"collar measure must be 'height', 'arclength' or 'area', got {self.measure!r}")
         if self.direction not in ("radial", "normal"):
             raise ValueError(f"collar direction must be 'radial' or 'normal', got {self.direction!r}")
+        if self.side not in collar_band.SIDES:
+            raise ValueError(f"collar side must be one of {collar_band.SIDES}, got {self.side!r}")
         if self.position < 0:
             raise ValueError("collar position must be >= 0")
 
     def profile(self, d: np.ndarray) -> np.ndarray:
-        """φ(d) = [tanh((d + h/2)/w) − tanh((d − h/2)/w)]/2 (∫φ dd = h)."""
-        h, w = self.height, self.edge_width
-        return 0.5 * (np.tanh((d + 0.5 * h) / w) - np.tanh((d - 0.5 * h) / w))
+        """φ(d), d = x − x_p (weakforms.collar.band; ∫φ dd = height)."""
+        return collar_band.band(d, self.height, self.edge_width, self.side)
 
     def slope(self, d: np.ndarray) -> np.ndarray:
         """dφ/dd."""
-        h, w = self.height, self.edge_width
-        return 0.5 / w * (1.0 / np.cosh((d + 0.5 * h) / w) ** 2 - 1.0 / np.cosh((d - 0.5 * h) / w) ** 2)
+        return collar_band.band_slope(d, self.height, self.edge_width, self.side)
 
 
 @dataclass(frozen=True)
@@ -165,6 +176,13 @@ class NeckSetup:
     tension: str = "reservoir"      # "reservoir" | "area"
     height: str = "fixed"           # tubule only: "fixed" | "free"
     collar: Collar = field(default_factory=Collar)
+    # base and tubule: "height" = the project's setting (base: tube end at z = length; tubule: flat
+    # edge at r = outer_radius); "area" = the study's SI setting: the total area is fixed (the
+    # study's domain [0, α_tot]) and, instead, the base's tube-end height / the tubule's edge radius is free
+    end: str = "height"
+    total_area: Optional[float] = None          # nm², end = "area"; None: the unpinched end = "height" shape's
+    spontaneous_curvature: float = 0.0          # C0 (1/nm), W = (κ/2)(2H − C0)²
+    kappa_gauss: float = 0.0                    # κ_G (pN nm): only the constant boundary term (module docstring)
     # tube only, for tests: clamped end data ((r0, psi0, z0), (r1, psi1, z1)) in nm/rad; None = cylinder
     ends: Optional[Tuple[Tuple[float, float, float], Tuple[float, float, float]]] = None
 
@@ -175,6 +193,11 @@ class NeckSetup:
             raise ValueError("tension must be 'reservoir' or 'area'")
         if self.height not in ("fixed", "free"):
             raise ValueError("height must be 'fixed' or 'free'")
+        if self.end not in ("height", "area"):
+            raise ValueError("end must be 'height' or 'area'")
+        if self.end == "area" and (self.case not in ("base", "tubule") or self.tension != "reservoir"
+                                   or self.height != "fixed"):
+            raise ValueError("end = 'area' is for the base and the fixed-height tubule with tension 'reservoir'")
         if not (self.kappa > 0 and self.sigma > 0 and self.radius > 0 and self.length > 0):
             raise ValueError("kappa, sigma, radius and length must be positive")
 
@@ -187,6 +210,12 @@ class NeckSetup:
     def pressure_unit(self) -> float:
         """κ/ℓ³ (pN/nm²)."""
         return self.kappa / self.length_unit ** 3
+
+    @property
+    def nominal_height(self) -> float:
+        """h (nm) of the nominal line load P·h: the strip height, or for an area band its area / 2πR."""
+        c = self.collar
+        return c.height / (2.0 * math.pi * self.radius) if c.measure == "area" else c.height
 
     @property
     def segments(self) -> int:
@@ -217,8 +246,18 @@ class _Problem:
         return self.setup.tension == "area" or self.setup.case == "cap"
 
     @property
+    def area_row(self) -> bool:
+        """The running area a (a' = r) is a component: fixed-area tension, an area band or end = "area"."""
+        s = self.setup
+        return self.area or s.collar.measure == "area" or s.end == "area"
+
+    @property
+    def c0(self) -> float:
+        return self.setup.spontaneous_curvature * self.ell
+
+    @property
     def nc(self) -> int:
-        return 8 if self.area else 7
+        return 8 if self.area_row else 7
 
     @property
     def height_coordinate(self) -> bool:
@@ -239,7 +278,7 @@ class _Problem:
 
     @property
     def collar_h(self) -> float:
-        return self.setup.collar.height / self.ell
+        return self.setup.nominal_height / self.ell
 
     def stretch(self, k: int) -> float:
         """Mesh stretch β of segment k towards its end (the tubule's tip hole)."""
@@ -288,15 +327,15 @@ def _distance(prob: _Problem, k: int, t: np.ndarray, S: float) -> Tuple[np.ndarr
 # --------------------------------------------------------------------------
 # shape equations, one segment
 # --------------------------------------------------------------------------
-def _g0(y: np.ndarray, nc: int) -> np.ndarray:
-    """Force-free shape equations (d/ds), scaled (κ = ℓ = 1)."""
+def _g0(y: np.ndarray, nc: int, c0: float = 0.0) -> np.ndarray:
+    """Force-free shape equations (d/ds), scaled (κ = ℓ = 1); m = r(2H − c0), ψ' = (m − sin ψ)/r + c0."""
     r, psi, m, q, e, lam = y[R], y[PSI], y[MOM], y[GAM], y[ETA], y[LAM]
     sn, cs = np.sin(psi), np.cos(psi)
     u = m / r
     g = np.zeros((nc,) + r.shape)
     g[R] = cs
     g[Z] = sn
-    g[PSI] = (m - sn) / r
+    g[PSI] = (m - sn) / r + c0
     g[MOM] = u * cs + q * sn - e * cs
     g[GAM] = 0.5 * u * u - u * sn / r + lam
     if nc > AREA:
@@ -363,7 +402,15 @@ def _rhs(prob: _Problem):
     ell = prob.ell
     direction = collar.direction
 
-    def phi_c(d):
+    c0 = prob.c0
+    by_area = collar.measure == "area"
+    a_unit = 2.0 * math.pi * ell * ell             # nm² per scaled area unit (a' = r)
+
+    def phi_c(d, yk):
+        """φ and dφ/dd (arc-length bands) or dφ/da (area band: a is the component AREA)."""
+        if by_area:
+            x = a_unit * yk[AREA] - collar.position
+            return collar.profile(x), collar.slope(x) * a_unit
         return collar.profile(d * ell), collar.slope(d * ell) * ell
 
     def fun(t, y, p):
@@ -374,7 +421,7 @@ def _rhs(prob: _Problem):
             S = p[k]
             dsdt = _arc(prob, k, t, S)[1]
             d, _ = _distance(prob, k, t, S)
-            g = _g0(yk, nc) + P * phi_c(d)[0] * _g1(yk, nc, direction)
+            g = _g0(yk, nc, c0) + P * phi_c(d, yk)[0] * _g1(yk, nc, direction)
             out[k * nc:(k + 1) * nc] = dsdt * g
         return out
 
@@ -392,11 +439,15 @@ def _rhs(prob: _Problem):
             dsdt = _arc(prob, k, t, S)[1]
             dphi = dsdt / S
             d, dd_dS = _distance(prob, k, t, S)
-            phi, slope = phi_c(d)
+            phi, slope = phi_c(d, yk)
             g1 = _g1(yk, nc, direction)
-            g = _g0(yk, nc) + P * phi * g1
+            g = _g0(yk, nc, c0) + P * phi * g1
             dfdy[sl, sl] = dsdt * (_dg0(yk, nc) + P * phi * _dg1(yk, nc, direction))
-            dfdp[sl, k] = dphi * g + dsdt * P * slope * dd_dS * g1
+            if by_area:
+                dfdy[sl, k * nc + AREA] += dsdt * P * slope * g1
+                dfdp[sl, k] = dphi * g
+            else:
+                dfdp[sl, k] = dphi * g + dsdt * P * slope * dd_dS * g1
             if prob.p_unknown:
                 dfdp[sl, nseg] = dsdt * phi * g1
         return dfdy, dfdp
@@ -404,11 +455,11 @@ def _rhs(prob: _Problem):
     return fun, jac
 
 
-def _hamiltonian(y: np.ndarray) -> float:
+def _hamiltonian(y: np.ndarray, c0: float = 0.0) -> float:
     """ℋ/2πκ = m ψ' + q cos ψ + e sin ψ − r(u²/2 + λ); zero on solutions (scaled)."""
     r, psi, m, q, e, lam = y[R], y[PSI], y[MOM], y[GAM], y[ETA], y[LAM]
     u = m / r
-    return m * (m - math.sin(psi)) / r + q * math.cos(psi) + e * math.sin(psi) - r * (0.5 * u * u + lam)
+    return m * ((m - math.sin(psi)) / r + c0) + q * math.cos(psi) + e * math.sin(psi) - r * (0.5 * u * u + lam)
 
 
 # --------------------------------------------------------------------------
@@ -423,8 +474,17 @@ def _reference_area(setup: NeckSetup) -> float:
         return R_ * math.sqrt(R_ ** 2 - eps ** 2) / ell ** 2       # spherical zone from rim to r = ε
     if setup.case == "tube" and setup.ends is None:
         return setup.radius * setup.length / ell ** 2
-    base = replace(setup, tension="reservoir")
+    base = replace(setup, tension="reservoir", end="height")
     return unpinched(base).area / (2.0 * math.pi * ell ** 2)
+
+
+@functools.lru_cache(maxsize=None)
+def _end_area(setup: NeckSetup) -> float:
+    """Fixed total area /2πℓ² of end = "area": ``total_area``, else the unpinched end = "height" shape's."""
+    ell = setup.length_unit
+    if setup.total_area is not None:
+        return setup.total_area / (2.0 * math.pi * ell ** 2)
+    return unpinched(replace(setup, end="height", total_area=None)).area / (2.0 * math.pi * ell ** 2)
 
 
 def _tube_ends(setup: NeckSetup):
@@ -438,6 +498,8 @@ def _bc(prob: _Problem):
     ell, sig = prob.ell, prob.sigma
     last = (nseg - 1) * nc
     free_height_force = None
+    c0 = prob.c0
+    end_area = _end_area(s) if s.end == "area" else None
     if s.case == "tubule" and s.height == "free":
         ref = unpinched(replace(s, height="fixed"))
         free_height_force = ref.axial_force * ell / (2.0 * math.pi * s.kappa)
@@ -445,26 +507,29 @@ def _bc(prob: _Problem):
     def bc(ya, yb, p):
         a0 = yb[:nc] if nseg == 2 else ya[:nc]        # physical start (segment 0 is reversed)
         b1 = yb[last:last + nc]
-        res = [_hamiltonian(a0)]
-        if s.case == "cap":
+        res = [_hamiltonian(a0, c0)]
+        if s.case == "cap":   # pole regularity ψ' = sin ψ / r: m = r(2H − c0) = 2 sin ψ − c0 r
             res += [a0[PSI] - 0.5 * math.pi, a0[Z], a0[GAM],
-                    b1[R] - s.hole_radius / ell, b1[MOM] - 2.0 * math.sin(b1[PSI]), b1[ETA]]
+                    b1[R] - s.hole_radius / ell, b1[MOM] - 2.0 * math.sin(b1[PSI]) + c0 * b1[R], b1[ETA]]
         elif s.case == "tube":
             (r0, p0, z0), (r1, p1, z1) = _tube_ends(s)
             res += [a0[R] - r0 / ell, a0[PSI] - p0, a0[Z] - z0 / ell,
                     b1[R] - r1 / ell, b1[PSI] - p1, b1[Z] - z1 / ell]
         elif s.case == "base":
             res += [a0[R] - s.outer_radius / ell, a0[PSI] - math.pi, a0[Z],
-                    b1[PSI] - 0.5 * math.pi, b1[GAM], b1[Z] - s.length / ell]
+                    b1[PSI] - 0.5 * math.pi, b1[GAM],
+                    b1[AREA] - end_area if end_area is not None else b1[Z] - s.length / ell]
         else:  # tubule
-            res += [a0[R] - s.outer_radius / ell, a0[PSI] - math.pi, a0[Z],
-                    b1[R] - s.hole_radius / ell, b1[PSI] - math.pi]
+            res += [a0[R] - s.outer_radius / ell if end_area is None else b1[AREA] - end_area,
+                    a0[PSI] - math.pi, a0[Z], b1[R] - s.hole_radius / ell, b1[PSI] - math.pi]
             if free_height_force is None:
                 res.append(b1[Z] - s.length / ell)
             else:
                 res.append(b1[ETA] - free_height_force)
+        if prob.area_row:
+            res.append(a0[AREA])
         if prob.area:
-            res += [a0[AREA], b1[AREA] - _reference_area(s)]
+            res.append(b1[AREA] - _reference_area(s))
         else:
             res.append(a0[LAM] - sig)
         if nseg == 2:
@@ -472,6 +537,8 @@ def _bc(prob: _Problem):
             c = s.collar
             if c.measure == "height":
                 res.append(ya[Z] - c.position / ell)
+            elif c.measure == "area":
+                res.append(ya[AREA] - c.position / (2.0 * math.pi * ell ** 2))
             else:
                 res.append(p[0] - c.position / ell)
         rc = ya[R]
@@ -565,7 +632,7 @@ def _profile_guess(prob: _Problem, s: np.ndarray, Y: np.ndarray) -> _Sol:
     """Split one dense profile (s from 0, rows r z ψ m q e λ [a]) into the problem's segments."""
     setup, nc = prob.setup, prob.nc
     Y = Y[:nc] if Y.shape[0] >= nc else np.vstack([Y, np.zeros((nc - Y.shape[0], Y.shape[1]))])
-    if prob.area:
+    if prob.area_row:
         Y = Y.copy()
         Y[AREA] = np.concatenate([[0.0], np.cumsum(0.5 * np.diff(s) * (Y[R][1:] + Y[R][:-1]))])
     total = float(s[-1])
@@ -575,7 +642,9 @@ def _profile_guess(prob: _Problem, s: np.ndarray, Y: np.ndarray) -> _Sol:
         lengths = (total,)
     else:
         c = setup.collar
-        if c.measure == "height":
+        if c.measure == "area":
+            s_c = float(np.interp(c.position / (2.0 * math.pi * prob.ell ** 2), Y[AREA], s))
+        elif c.measure == "height":
             k = int(np.nonzero(Y[Z] >= c.position / prob.ell)[0][0])
             s_c = float(np.interp(c.position / prob.ell, Y[Z][max(k - 1, 0):k + 1], s[max(k - 1, 0):k + 1])) \
                 if k > 0 else 0.0
@@ -609,8 +678,10 @@ def _exact_reference(setup: NeckSetup) -> Tuple[np.ndarray, np.ndarray]:
         Y[R] = r0 / ell
         Y[Z] = z0 / ell + s
         Y[PSI] = 0.5 * math.pi
-        Y[MOM] = 1.0
-        Y[ETA] = 0.5 / Y[R] + sig * Y[R]
+        c0 = setup.spontaneous_curvature * ell
+        u = 1.0 / Y[R] - c0                 # 2H − C0 (scaled)
+        Y[MOM] = Y[R] * u
+        Y[ETA] = Y[R] * (0.5 * u * u + sig)  # ℋ = 0
         Y[LAM] = sig
         return s, Y
     return _catenoid_reference(setup, _catenoid_waist(setup))
@@ -693,7 +764,7 @@ class NeckState:
     """One equilibrium (dimensional).  Profiles along the whole meridian (all segments)."""
 
     pressure: float                 # collar pressure P (pN/nm²)
-    line_load: float                # P h (pN/nm)
+    line_load: float                # nominal P h (pN/nm; h = Setup.nominal_height): ∝ P, folds are in it
     collar_radius: float            # r at the collar centre (nm): the controlled pinch radius
     neck_radius: float              # min r within NECK_WINDOW of the collar centre (nm)
     bending_energy: float           # pN nm
@@ -711,10 +782,12 @@ class NeckState:
     sol: Optional[_Sol] = field(default=None, repr=False, compare=False)
     tension_work: float = 0.0       # σ ΔA (reservoir) relative to the unpinched shape
     axial_work: float = 0.0         # −F Δh (tubule with free height)
+    radial_load: float = 0.0        # total radial collar force / 2π r_c (pN/nm): comparable across collars
+    gauss_energy: float = 0.0       # κ_G ∫K dA = 2πκ_G (cos ψ(0) − cos ψ(end)) (pN nm)
 
     @property
     def energy(self) -> float:
-        return self.bending_energy + self.tension_work + self.axial_work
+        return self.bending_energy + self.gauss_energy + self.tension_work + self.axial_work
 
 
 def _neck_radius(s: np.ndarray, r: np.ndarray, s_c: float, r_c: float) -> float:
@@ -735,7 +808,15 @@ def _neck_radius(s: np.ndarray, r: np.ndarray, s_c: float, r_c: float) -> float:
 def _state(prob: _Problem, sol: _Sol, reference: Optional["NeckState"] = None) -> NeckState:
     setup, nc, ell, kappa = prob.setup, prob.nc, prob.ell, prob.setup.kappa
     nodes, weights = np.polynomial.legendre.leggauss(GAUSS_POINTS)
-    s_all, rows, dens, bending, area = [], [], [], 0.0, 0.0
+    s_all, rows, dens, bending, area, force = [], [], [], 0.0, 0.0, 0.0
+    collar = setup.collar
+    a_unit = 2.0 * math.pi * ell * ell
+
+    def density(yk, d):
+        if collar.measure == "area":
+            return collar.profile(a_unit * yk[AREA] - collar.position)
+        return collar.profile(d * ell)
+
     offset = 0.0
     x = sol.sol.x if sol.sol is not None else sol.t
     a, b = x[:-1, None], x[1:, None]
@@ -750,24 +831,32 @@ def _state(prob: _Problem, sol: _Sol, reference: Optional["NeckState"] = None) -
         order = np.argsort(sk)
         s_all.append(offset + sk[order])
         rows.append(yk[:, order])
-        dens.append(setup.collar.profile(d[order] * ell))
+        dens.append(density(yk, d)[order])
         offset += S
         if yq is not None:
             dsdt = np.abs(_arc(prob, k, tq, S)[1])
             r_q, m_q = yq[k * nc + R], yq[k * nc + MOM]
             bending += float(np.sum(wq * dsdt * 0.5 * m_q * m_q / r_q))
             area += float(np.sum(wq * dsdt * r_q))
+            yqk = yq[k * nc:(k + 1) * nc]
+            radial = 1.0 if collar.direction == "radial" else np.sin(yqk[PSI])
+            force += float(np.sum(wq * dsdt * r_q * density(yqk, _distance(prob, k, tq, S)[0]) * radial))
     s = np.concatenate(s_all)
     Y = np.hstack(rows)
     keep = np.concatenate([[True], np.diff(s) > 0])      # drop the duplicated junction node
     s, Y, phi_s = s[keep], Y[:, keep], np.concatenate(dens)[keep]
     r, z, psi = ell * Y[R], ell * Y[Z], Y[PSI]
-    H = 0.5 * (Y[MOM] / Y[R]) / ell
+    H = 0.5 * (Y[MOM] / Y[R] + prob.c0) / ell
     s_dim = ell * s
     s_c = ell * sol.lengths[0] if prob.nseg == 2 else 0.0
     neck = _neck_radius(s_dim, r, s_c, ell * _control_radius(sol, prob))
     P = sol.pressure * kappa / ell ** 3
-    state = NeckState(pressure=P, line_load=P * setup.collar.height,
+    r_c = ell * _control_radius(sol, prob)
+    # total radial force ∫ P φ (e_r component) dA = P · 2πℓ² ∫ φ r ds, per unit length 2π r_c of the neck
+    radial_load = P * ell ** 2 * force / r_c
+    gauss = 2.0 * math.pi * setup.kappa_gauss * (math.cos(float(Y[PSI, 0])) - math.cos(float(Y[PSI, -1])))
+    state = NeckState(pressure=P, line_load=P * setup.nominal_height, radial_load=radial_load,
+                      gauss_energy=gauss,
                       collar_radius=ell * _control_radius(sol, prob),
                       neck_radius=neck,
                       bending_energy=2.0 * math.pi * kappa * bending,
@@ -815,7 +904,7 @@ def solve_load(setup: NeckSetup, line_load: float, guess: Optional[NeckState] = 
                tol: float = 1e-8) -> NeckState:
     """Force control: equilibrium under the collar line load P·h = line_load (pN/nm)."""
     ell = setup.length_unit
-    P = line_load / setup.collar.height * ell ** 3 / setup.kappa
+    P = line_load / setup.nominal_height * ell ** 3 / setup.kappa
     prob = _Problem(setup, "force", pressure=P)
     try:
         sol, _ = _solve(prob, _guess_of(prob, guess, tol), tol)
@@ -854,6 +943,7 @@ class LimitPoint:
     pressure: float             # pN/nm²
     energy: float               # pN nm
     index: int                  # curve point nearest to it
+    radial_load: float = math.nan   # total radial force / 2π r_c (pN/nm)
 
 
 @dataclass
@@ -874,9 +964,14 @@ class NeckCurve:
     def line_load(self) -> np.ndarray:
         return np.array([s.line_load for s in self.states])
 
-    def stiffness(self) -> np.ndarray:
-        """d(line load)/d(constriction) along the curve (pN/nm²), by central differences in curve order."""
-        c, load = self.constriction, self.line_load
+    @property
+    def radial_load(self) -> np.ndarray:
+        return np.array([s.radial_load for s in self.states])
+
+    def stiffness(self, radial: bool = False) -> np.ndarray:
+        """d(line load)/d(constriction) along the curve (pN/nm²), by central differences in curve order
+        (``radial``: of the radial load, total radial force per neck circumference)."""
+        c, load = self.constriction, (self.radial_load if radial else self.line_load)
         chord = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(c), np.diff(load)))])
         dc = np.gradient(c, chord)
         dl = np.gradient(load, chord)
@@ -1049,7 +1144,7 @@ def _limit_points(setup: NeckSetup, states: List[NeckState], ref: NeckState, tol
                                 "not refined", setup.case, kind, i)
                     st = states[i]
                     out.append(LimitPoint(kind, st.collar_radius, ref.collar_radius - st.collar_radius,
-                                          st.line_load, st.pressure, st.energy, i))
+                                          st.line_load, st.pressure, st.energy, i, st.radial_load))
                     continue
                 try:
                     if kind == "load":
@@ -1060,5 +1155,34 @@ def _limit_points(setup: NeckSetup, states: List[NeckState], ref: NeckState, tol
                     logger.warning("%s: limit point near point %d not refined: %s", setup.case, i, exc)
                     st = states[i]
                 out.append(LimitPoint(kind, st.collar_radius, ref.collar_radius - st.collar_radius,
-                                      st.line_load, st.pressure, st.energy, i))
+                                      st.line_load, st.pressure, st.energy, i, st.radial_load))
     return sorted(out, key=lambda lp: lp.index)
+
+
+# --------------------------------------------------------------------------
+# the study's collar: an area band placed at a height of the unpinched shape
+# --------------------------------------------------------------------------
+def area_collar(setup: NeckSetup, height: float, *, fraction: Optional[float] = None,
+                area: Optional[float] = None, g: Optional[float] = None, width: Optional[float] = None,
+                R0: Optional[float] = None, side: str = "below", tol: float = 1e-8) -> NeckSetup:
+    """``setup`` with the study's collar (SI f_pinch): a band in the area from the first edge.
+
+    The pinch point is where the unpinched shape (with the collar measured by height, at
+    ``height`` nm) has height ``height``: its area from the first edge a_p (nm²) is the band's
+    ``position``.  Band area: ``area`` (nm²) or ``fraction`` of the total area of that unpinched
+    shape (the study's α_radial = α_tot/200).  Tanh width: ``width`` (nm²) or the study's g in
+    α = a/(2π R0²): w = 2π R0²/g (weakforms.collar.study_width).
+    """
+    ref_setup = replace(setup, collar=replace(setup.collar, measure="height", position=height, side="centred",
+                                              height=1.0, edge_width=0.25))
+    ref = unpinched(ref_setup, tol)
+    seg = 2.0 * math.pi * 0.5 * (ref.r[1:] + ref.r[:-1]) * np.diff(ref.s)
+    a = np.concatenate([[0.0], np.cumsum(seg)])
+    k = int(np.nonzero(ref.z >= height)[0][0]) if np.any(ref.z >= height) else -1
+    if k <= 0:
+        raise ValueError(f"collar height {height} nm is not on the unpinched {setup.case}")
+    a_p = float(np.interp(height, ref.z[k - 1:k + 1], a[k - 1:k + 1]))
+    band_area = area if area else fraction * ref.area
+    w = width if width else collar_band.study_width(g, R0 if R0 else setup.radius)
+    collar = replace(setup.collar, measure="area", position=a_p, height=band_area, edge_width=w, side=side)
+    return replace(setup, collar=collar)

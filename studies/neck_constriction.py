@@ -43,27 +43,66 @@ class CaseFailed(RuntimeError):
 
 
 def setup_for(cfg, case: str):
-    """The :class:`solvers.axisym_neck.NeckSetup` of one case of the config."""
-    from solvers.axisym_neck import Collar, NeckSetup
+    """The :class:`solvers.axisym_neck.NeckSetup` of one case of the config (no sweep: see ``runs_of``).
+
+    ``collar.measure = "area"`` (not for the cap, whose collar is on the rim): the study's band in the
+    area coordinate, its pinch point at the area (from the first edge) of the position height on the
+    unpinched shape (:func:`solvers.axisym_neck.area_collar`); R0 of the study's α is the tube
+    radius (base, tube) or the flat patch radius (tubule), as in the SI's non-dimensionalisation.
+    """
+    from solvers.axisym_neck import Collar, NeckSetup, area_collar
 
     m, g, c = cfg.membrane, cfg.geometry, cfg.collar
 
     def collar(position, measure="height"):
         return Collar(height=c.height, position=position, measure=measure, edge_width=c.edge_width,
-                      direction=c.direction)
+                      direction=c.direction, side=c.side if measure == "area" else "centred")
 
-    common = dict(kappa=m.kappa, sigma=m.sigma, radius=g.radius, hole_radius=g.hole_radius)
+    end = "area" if g.total_area == "fixed" else "height"
+    common = dict(kappa=m.kappa, sigma=m.sigma, radius=g.radius, hole_radius=g.hole_radius,
+                  spontaneous_curvature=m.spontaneous_curvature, kappa_gauss=m.kappa_gauss)
     if case == "cap":
         return NeckSetup(case="cap", tension="area", collar=collar(c.cap_position, "arclength"), **common)
     if case == "tube":
-        return NeckSetup(case="tube", length=g.tube_length, tension=g.tube_tension,
-                         collar=collar(c.tube_position), **common)
-    if case == "base":
-        return NeckSetup(case="base", length=g.base_height, outer_radius=g.outer_radius,
-                         collar=collar(c.base_position), **common)
-    position = getattr(c, f"{case}_position")
-    return NeckSetup(case="tubule", length=g.tubule_height, outer_radius=g.outer_radius,
-                     height=g.tubule_height_mode, collar=collar(position), **common)
+        setup = NeckSetup(case="tube", length=g.tube_length, tension=g.tube_tension,
+                          collar=collar(c.tube_position), **common)
+        position, R0 = c.tube_position, g.radius
+    elif case == "base":
+        setup = NeckSetup(case="base", length=g.base_height, outer_radius=g.outer_radius, end=end,
+                          collar=collar(c.base_position), **common)
+        position, R0 = c.base_position, g.radius
+    else:
+        position = getattr(c, f"{case}_position")
+        setup = NeckSetup(case="tubule", length=g.tubule_height, outer_radius=g.outer_radius,
+                          height=g.tubule_height_mode, end=end, collar=collar(position), **common)
+        R0 = g.outer_radius
+    if c.measure == "area":
+        setup = area_collar(setup, position, fraction=c.area_fraction, area=c.area or None, g=c.sharpness,
+                            width=c.sharpness_width or None, R0=R0, side=c.side, tol=cfg.continuation.tol)
+    return setup
+
+
+def runs_of(cfg):
+    """[(name, case, config, label)]: one per case and sweep value; name = series file stem.
+
+    Without a sweep the name is the case; with one (``collar.base_position = [6, 8]``) it is
+    ``<case>@<key>=<value>``, e.g. ``base@base_position=6``.
+    """
+    from constrict.config import _toml_value
+
+    sweep = cfg.sweep()
+    out = []
+    for case in cfg.study.cases:
+        for value, sub in cfg.expanded():
+            if sweep is None:
+                out.append((case, case, sub, CASE_LABELS.get(case, case)))
+            else:
+                key = sweep[0].split(".")[1]
+                text = f"{value:g}" if isinstance(value, (int, float)) and not isinstance(value, bool) \
+                    else _toml_value(value).strip('"')
+                stem = text.replace(".", "p")          # no dot in a file stem (12.5 -> 12p5)
+                out.append((f"{case}@{key}={stem}", case, sub, f"{CASE_LABELS.get(case, case)}, {key} = {text}"))
+    return out
 
 
 def _row(i, state, curve, stiffness) -> dict:
@@ -73,9 +112,11 @@ def _row(i, state, curve, stiffness) -> dict:
         "neck_radius_nm": state.neck_radius,
         "constriction_nm": curve.reference.collar_radius - state.collar_radius,
         "pressure_pN_per_nm2": state.pressure,
+        "radial_force_per_length_pN_per_nm": state.radial_load,
         "line_load_pN_per_nm": state.line_load,
         "stiffness_pN_per_nm2": float(stiffness[i]),
         "bending_energy_pNnm": state.bending_energy,
+        "gauss_energy_pNnm": state.gauss_energy,
         "tension_work_pNnm": state.tension_work,
         "axial_work_pNnm": state.axial_work,
         "energy_pNnm": state.energy,
@@ -116,20 +157,22 @@ def _profile_points(curve, every: int) -> list[int]:
     return sorted(chosen)
 
 
-def run_case(cfg, run, case: str) -> dict:
-    """Trace one case; write its series, profiles and surfaces; return its summary."""
+def run_case(cfg, run, case: str, name: str | None = None) -> dict:
+    """Trace one case (of a config without a sweep); write its series, profiles and surfaces
+    (``name``: their file stem, default the case); return its summary."""
     from constrict.fields import SurfaceSeries
     from solvers.axisym_neck import trace_constriction
 
+    name = name or case
     k = cfg.continuation
     setup = setup_for(cfg, case)
     start = time.perf_counter()
-    with run.progress(1.0, case) as bar:
+    with run.progress(1.0, name) as bar:
         curve = trace_constriction(setup, k.radius_min, points=k.points, tol=k.tol, load_max=k.load_max,
                                    progress=bar.update_to, height_max=k.height_max)
     elapsed = time.perf_counter() - start
-    stiffness = curve.stiffness()
-    series = run.series(case)
+    stiffness = curve.stiffness(radial=True)
+    series = run.series(name)
     for i, state in enumerate(curve.states):
         series.append(_row(i, state, curve, stiffness))
     series.close()
@@ -139,10 +182,10 @@ def run_case(cfg, run, case: str) -> dict:
         fields = run.fields_dir() if cfg.output.fields else None
         surfaces = None
         if fields is not None:   # time = constriction (nm); one series per case
-            surfaces = SurfaceSeries(fields, case, cfg.output.format, revolved(curve.states[0]))
+            surfaces = SurfaceSeries(fields, name, cfg.output.format, revolved(curve.states[0]))
         try:
             for i in _profile_points(curve, cfg.output.profile_every):
-                _write_profile(prof_dir / f"{case}_{i:04d}.csv", curve.states[i])
+                _write_profile(prof_dir / f"{name}_{i:04d}.csv", curve.states[i])
                 if surfaces is not None:
                     surfaces.write(curve.reference.collar_radius - curve.states[i].collar_radius,
                                    revolved(curve.states[i]))
@@ -150,14 +193,16 @@ def run_case(cfg, run, case: str) -> dict:
             if surfaces is not None:
                 surfaces.close()
     limits = [dict(kind=lp.kind, collar_radius_nm=lp.collar_radius, constriction_nm=lp.constriction,
-                   line_load_pN_per_nm=lp.line_load, pressure_pN_per_nm2=lp.pressure, energy_pNnm=lp.energy,
+                   line_load_pN_per_nm=lp.line_load, radial_force_per_length_pN_per_nm=lp.radial_load,
+                   pressure_pN_per_nm2=lp.pressure, energy_pNnm=lp.energy,
                    near_point=lp.index) for lp in curve.limits]
     for lp in limits:
-        run.log.info("%s: %s limit point at collar radius %.4f nm, line load %.5g pN/nm, energy %.6g pN·nm",
-                     case, lp["kind"], lp["collar_radius_nm"], lp["line_load_pN_per_nm"], lp["energy_pNnm"])
+        run.log.info("%s: %s limit point at collar radius %.4f nm, radial load %.5g pN/nm (nominal %.5g), "
+                     "energy %.6g pN·nm", name, lp["kind"], lp["collar_radius_nm"],
+                     lp["radial_force_per_length_pN_per_nm"], lp["line_load_pN_per_nm"], lp["energy_pNnm"])
     last = curve.states[-1]
     run.log.info("%s: %d points in %.2f s (%.3f s/point); %d limit points; final radius %.4g nm, load %.4g pN/nm",
-                 case, len(curve.states), elapsed, elapsed / len(curve.states), len(limits),
+                 name, len(curve.states), elapsed, elapsed / len(curve.states), len(limits),
                  last.collar_radius, last.line_load)
     return {"points": len(curve.states), "wall_time_s": elapsed, "time_per_point_s": elapsed / len(curve.states),
             "reference_collar_radius_nm": curve.reference.collar_radius,
@@ -165,19 +210,21 @@ def run_case(cfg, run, case: str) -> dict:
             "final_collar_radius_nm": last.collar_radius, "final_line_load_pN_per_nm": last.line_load,
             "final_height_nm": last.height, "start_stable": bool(curve.stable[0]),
             "max_line_load_pN_per_nm": float(max(s.line_load for s in curve.states)),
+            "max_radial_force_per_length_pN_per_nm": float(max(s.radial_load for s in curve.states)),
+            "case": case,
             "limit_points": limits, "folds": bool(any(lp["kind"] == "load" for lp in limits))}
 
 
-def _section_height(cfg, case: str, run_dir: Path) -> float | None:
+def _section_height(cfg, case: str, run_dir: Path, name: str | None = None) -> float | None:
     """z (nm) of the collar centre of ``case``: its position, or (cap: an arc length) read off
     the unpinched profile ``profiles/<case>_0000.csv``."""
     from constrict.plotting import read_csv
     import numpy as np
 
+    if case != "cap":                       # every other case places its collar by a height
+        return float(getattr(cfg.collar, f"{case}_position"))
     collar = setup_for(cfg, case).collar
-    if collar.measure == "height":
-        return collar.position
-    first = Path(run_dir) / "profiles" / f"{case}_0000.csv"
+    first = Path(run_dir) / "profiles" / f"{name or case}_0000.csv"
     if not first.exists():
         return None
     profile = read_csv(first)
@@ -192,11 +239,13 @@ def movie(run_dir: Path, cfg, cases=None) -> list[Path]:
     from constrict.render import render_run
 
     written = []
-    for case in cases or cfg.study.cases:
-        height = _section_height(cfg, case, run_dir)
-        written += render_run(run_dir, time_label="constriction (nm)", names=[case],
-                              sections={case: height} if height is not None else None,
-                              title=CASE_LABELS.get(case, case))
+    for name, case, sub, label in runs_of(cfg):
+        if cases and name not in cases and case not in cases:
+            continue
+        height = _section_height(sub, case, run_dir, name)
+        written += render_run(run_dir, time_label="constriction (nm)", names=[name],
+                              sections={name: height} if height is not None else None,
+                              title=label)
     return written
 
 
@@ -214,14 +263,14 @@ def run(cfg, run) -> dict:
                  m.kappa, 2 * m.kappa, m.sigma, cfg.collar.height, cfg.collar.direction)
     failures, cases = [], {}
     interrupt: BaseException | None = None
-    for case in cfg.study.cases:
+    for name, case, sub, _ in runs_of(cfg):
         try:
-            cases[case] = run_case(cfg, run, case)
+            cases[name] = run_case(sub, run, case, name)
         except Exception as exc:  # noqa: BLE001 - recorded, the other cases still run
-            run.log.error("case %s failed: %s", case, exc, exc_info=run.log.isEnabledFor(logging.DEBUG))
-            failures.append(f"{case}: {exc}")
+            run.log.error("case %s failed: %s", name, exc, exc_info=run.log.isEnabledFor(logging.DEBUG))
+            failures.append(f"{name}: {exc}")
         except BaseException as exc:  # RunInterrupted, KeyboardInterrupt: stop, write what we have
-            run.log.warning("case %s: %s; writing the partial results", case, str(exc) or type(exc).__name__)
+            run.log.warning("case %s: %s; writing the partial results", name, str(exc) or type(exc).__name__)
             interrupt = exc
         if interrupt is None and pending_interrupt() is not None:  # a library turned it into an error
             interrupt = RunInterrupted(pending_interrupt())
@@ -270,12 +319,16 @@ def _series(run_dir: Path, cfg) -> dict:
     from constrict.plotting import read_csv
 
     out = {}
-    for case in cfg.study.cases:
-        path = Path(run_dir) / f"series_{case}.csv"
+    swept = cfg.sweep() is not None
+    for index, (name, case, _, label) in enumerate(runs_of(cfg)):
+        path = Path(run_dir) / f"series_{name}.csv"
         if path.exists():
             cols = read_csv(path)
             if cols and len(cols.get("point", ())):
-                out[case] = cols
+                if "radial_force_per_length_pN_per_nm" not in cols:      # a run from before the column
+                    cols["radial_force_per_length_pN_per_nm"] = cols["line_load_pN_per_nm"]
+                color = f"C{index % 10}" if swept else CASE_COLORS.get(case)
+                out[name] = (cols, label, color)
     return out
 
 
@@ -300,21 +353,20 @@ def plot(run_dir: Path, cfg, figures: bool = True) -> dict:
         ax = fig.add_subplot()
         note = "dashed: unstable under force control"
         if robust:          # stiffness is ±∞ at radius turning points: limit the axis to the bulk
-            values = [v for cols in series.values() for v in cols[column] * scale if math.isfinite(v)]
+            values = [v for cols, _, _ in series.values() for v in cols[column] * scale if math.isfinite(v)]
             if values:
                 lo, hi = np.percentile(values, [2.0, 98.0])
                 pad = 0.15 * (hi - lo) if hi > lo else 1.0
                 if min(values) < lo - pad or max(values) > hi + pad:
                     ax.set_ylim(lo - pad, hi + pad)
                     note += "\naxis clipped: ±∞ at radius turning points"
-        for case, cols in series.items():
-            color = CASE_COLORS.get(case)
+        for key, (cols, label, color) in series.items():
             for x, y, st in _branches(cols["constriction_nm"], cols[column] * scale, cols["stable"] > 0.5):
                 ax.plot(x, y, color=color, ls="-" if st else "--")
-            ax.plot([], [], color=color, ls="-", label=CASE_LABELS.get(case, case))   # legend: solid swatch
-            for lp in summary.get("cases", {}).get(case, {}).get("limit_points", []):
-                if column == "line_load_pN_per_nm" and lp["kind"] == "load":
-                    ax.plot(lp["constriction_nm"], lp["line_load_pN_per_nm"], "o", color=color, mfc="none")
+            ax.plot([], [], color=color, ls="-", label=label)   # legend: solid swatch
+            for lp in summary.get("cases", {}).get(key, {}).get("limit_points", []):
+                if column in lp and lp["kind"] == "load":
+                    ax.plot(lp["constriction_nm"], lp[column], "o", color=color, mfc="none")
         ax.set_xlabel("constriction (nm)")
         ax.set_ylabel(ylabel)
         ax.legend(loc="best", fontsize="small", title=note, title_fontsize="x-small")
@@ -322,7 +374,8 @@ def plot(run_dir: Path, cfg, figures: bool = True) -> dict:
         fig.savefig(fig_dir / name, dpi=150)
 
     if series:
-        new("collar line load P·h (pN/nm)", "load_constriction.png", "line_load_pN_per_nm")
+        new("collar load: radial force / neck circumference (pN/nm)", "load_constriction.png",
+            "radial_force_per_length_pN_per_nm")
         new("stiffness d(load)/d(constriction) (pN/nm²)", "stiffness.png", "stiffness_pN_per_nm2", robust=True)
         new("bending energy (pN·nm)", "bending_energy.png", "bending_energy_pNnm")
         new("energy: bending + tension work + axial work (pN·nm)", "energy.png", "energy_pNnm")
@@ -337,8 +390,9 @@ def _plot_shapes(run_dir: Path, cfg, fig_dir: Path, title: str) -> None:
 
     from constrict.plotting import read_csv
 
-    for case in cfg.study.cases:
-        files = sorted((run_dir / "profiles").glob(f"{case}_*.csv"))
+    for name, case, _, label in runs_of(cfg):
+        files = sorted(p for p in (run_dir / "profiles").glob(f"{name}_*.csv")
+                       if p.stem[len(name) + 1:].isdigit())
         if not files:
             continue
         fig = Figure(figsize=(11.0, 4.0), layout="constrained")
@@ -366,5 +420,5 @@ def _plot_shapes(run_dir: Path, cfg, fig_dir: Path, title: str) -> None:
         ax_l.set_xlabel("arc length s from the first edge (nm)")
         ax_l.set_ylabel("local tension λ (pN/nm)")
         fig.colorbar(ScalarMappable(norm=norm, cmap=cmap), ax=ax_l, label="curve point (0 = unpinched)")
-        fig.suptitle(f"{CASE_LABELS.get(case, case)} — {title}", fontsize="medium")
-        fig.savefig(fig_dir / f"shapes_{case}.png", dpi=130)
+        fig.suptitle(f"{label} — {title}", fontsize="medium")
+        fig.savefig(fig_dir / f"shapes_{name}.png", dpi=130, format="png")
