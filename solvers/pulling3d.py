@@ -240,7 +240,28 @@ class TubePulling3D:
             "tension_work_pNnm": self.sigma_value * (self.reference_enclosed - enclosed),
             "area_error": (area - self.reference_area) / self.reference_area,
             "outer_radius_nm": math.sqrt(max(enclosed, 0.0) / math.pi),
+            **self.element_quality(),
         }
+
+    def element_quality(self) -> dict:
+        """Shape quality of the deformed elements, over all processes.
+
+        q = 4√3 A / (a² + b² + c²) of the straight triangle through each cell's
+        three vertices on the current surface (1: equilateral, → 0: degenerate);
+        returns its minimum and mean over the cells.
+        """
+        from mpi4py import MPI
+
+        n_cells = self.mesh.topology.index_map(2).size_local
+        x = (self.X0.x.array + self.w.x.array[self.map_u]).reshape(-1, 3)
+        corners = x[compat.cell_dofs(self.V_u)[:n_cells, :3]]          # (cells, 3 vertices, 3)
+        e = corners[:, [1, 2, 0]] - corners                             # the three edges
+        area = 0.5 * np.linalg.norm(np.cross(e[:, 0], -e[:, 2]), axis=1)
+        quality = 4.0 * math.sqrt(3.0) * area / np.einsum("cij,cij->c", e, e)
+        q_min = self.comm.allreduce(float(quality.min()) if n_cells else 1.0, op=MPI.MIN)
+        q_sum = self.comm.allreduce(float(quality.sum()), op=MPI.SUM)
+        count = self.comm.allreduce(n_cells, op=MPI.SUM)
+        return {"min_element_quality": q_min, "mean_element_quality": q_sum / count}
 
     def total_energy(self) -> float:
         """Π at the current state (pN·nm), including the load potential."""

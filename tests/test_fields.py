@@ -180,7 +180,6 @@ def test_project_defaults_leave_the_options_database():
 # ---------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def renderer():
-    pytest.importorskip("pyvista", reason="pyvista is not installed (the viz extra: SETUP_EXTRAS=test,viz)")
     from constrict.render import RenderUnavailable, probe_offscreen
 
     try:

@@ -23,7 +23,7 @@ from constrict.fields import read_series
 
 QUICK_3D = ["quick", "--set", 'study.models=["3d"]', "--set", "output.every=1"]
 PHYSICAL = ("height_nm", "force_pN", "bending_energy_pNnm", "penalty_energy_pNnm", "tension_work_pNnm",
-            "outer_radius_nm", "load_nm", "load_pN")
+            "outer_radius_nm", "load_nm", "load_pN", "min_element_quality", "mean_element_quality")
 COUNTS = ("step", "newton_iterations", "relax_iterations", "secant_updates")
 RTOL = 1e-8
 
