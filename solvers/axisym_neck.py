@@ -105,7 +105,19 @@ R, Z, PSI, MOM, GAM, ETA, LAM, AREA = range(8)
 NAMES = ("r", "z", "psi", "m", "q", "e", "lam", "a")
 
 INITIAL_NODES = 201
-MAX_NODES = 60_000
+# solve_bvp's node limit, by memory: its collocation Jacobian and the LU of it take ~35 kB per node of
+# 16 components (measured 1.1 GB at 30,000 nodes of the two-segment area-fixed base); 60,000 nodes of
+# 16 components took > 15 GB (neck_base_study before this limit).  The cap is in unknowns (nodes ×
+# components), so one-segment problems may use more nodes.
+MAX_UNKNOWNS = 320_000
+# A corrector solve may end with at most NODE_GROWTH × the nodes of its guess.  When Newton does not
+# converge on the current mesh, solve_bvp does not stop: it inserts one or two nodes in every interval
+# whose residual exceeds tol (all of them, for an unconverged iterate) and tries again, so the mesh
+# doubles or triples per pass until max_nodes (201 → 675 → 1297 → 2593 ... on the study's base).  That
+# growth is a failed step, not resolution: it is reported as one (CorrectionFailed) and the
+# continuation halves the step.  A converged step from the secant predictor adds far fewer nodes
+# (≤ 1.3× on every shipped curve, benchmarks/neck_base_study.md).
+NODE_GROWTH = 2.0
 GAUSS_POINTS = 3
 BC_TOL_FACTOR = 10.0
 REFINE_MARGIN = 0.3
@@ -580,7 +592,13 @@ def _control_radius(sol: _Sol, prob: _Problem) -> float:
     return float(sol.y[R, 0])
 
 
-def _solve(prob: _Problem, guess: _Sol, tol: float) -> Tuple[_Sol, int]:
+def _max_nodes(prob: _Problem) -> int:
+    """solve_bvp's node limit of this problem (MAX_UNKNOWNS over its components)."""
+    return MAX_UNKNOWNS // (prob.nc * prob.nseg)
+
+
+def _solve(prob: _Problem, guess: _Sol, tol: float, max_nodes: Optional[int] = None) -> Tuple[_Sol, int]:
+    """solve_bvp from ``guess``; ``max_nodes`` (default :func:`_max_nodes`) bounds the mesh it may grow to."""
     fun, jac = _rhs(prob)
     bc = _bc(prob)
     nc = prob.nc
@@ -591,7 +609,7 @@ def _solve(prob: _Problem, guess: _Sol, tol: float) -> Tuple[_Sol, int]:
     with np.errstate(all="ignore"):
         try:
             sol = solve_bvp(fun, bc, guess.t, y0, p=np.array(p0, float), fun_jac=jac, tol=tol,
-                            max_nodes=MAX_NODES, bc_tol=tol)
+                            max_nodes=min(max_nodes or _max_nodes(prob), _max_nodes(prob)), bc_tol=tol)
         except (ValueError, np.linalg.LinAlgError, FloatingPointError) as exc:
             raise NeckSolveError(f"solve_bvp raised: {exc}") from exc
     if sol.status != 0:
@@ -784,6 +802,7 @@ class NeckState:
     axial_work: float = 0.0         # −F Δh (tubule with free height)
     radial_load: float = 0.0        # total radial collar force / 2π r_c (pN/nm): comparable across collars
     gauss_energy: float = 0.0       # κ_G ∫K dA = 2πκ_G (cos ψ(0) − cos ψ(end)) (pN nm)
+    inner_neck: float = math.inf    # smallest interior local minimum of r anywhere on the meridian (nm)
 
     @property
     def energy(self) -> float:
@@ -864,7 +883,7 @@ def _state(prob: _Problem, sol: _Sol, reference: Optional["NeckState"] = None) -
                       axial_force=2.0 * math.pi * kappa / ell * float(Y[ETA, -1]),
                       height=float(z[-1]), edge_tension=float(Y[LAM, 0]) * kappa / ell ** 2,
                       s=s_dim, r=r, z=z, psi=psi, H=H, tension=Y[LAM] * kappa / ell ** 2,
-                      collar_density=phi_s, sol=sol)
+                      collar_density=phi_s, sol=sol, inner_neck=ell * _inner_neck(sol, prob))
     if reference is not None:
         if not prob.area:
             state.tension_work = setup.sigma * (state.area - reference.area)
@@ -955,6 +974,9 @@ class NeckCurve:
     stable: List[bool]
     limits: List[LimitPoint]
     reference: NeckState
+    #: why the trace ended: "collar radius" (reached radius_min), "load" (load_max), "height"
+    #: (height_max), or "inner neck" (a neck away from the collar narrowed to radius_min first)
+    stop: str = ""
 
     @property
     def constriction(self) -> np.ndarray:
@@ -985,7 +1007,7 @@ def _corrector(setup: NeckSetup, tol: float):
         guess = _extrapolate(last.payload, previous.payload, step / chord)
         prob = _Problem(setup, "arclength", last=tuple(last.coords), tangent=tuple(tangent), step=step)
         try:
-            sol, iterations = _solve(prob, guess, tol)
+            sol, iterations = _solve(prob, guess, tol, max_nodes=int(NODE_GROWTH * guess.t.size))
         except NeckSolveError as exc:
             raise CorrectionFailed(str(exc)) from exc
         return CurvePoint(sol.coords(prob), sol), iterations <= EASY_ITERATIONS
@@ -1009,9 +1031,12 @@ def _run(setup: NeckSetup, start: List[CurvePoint], radius_min: float, tol: floa
     load_cap = load_max * ell ** 2 / setup.kappa
     h_cap = height_max / ell
 
+    layout = _Problem(setup, "force")
+
     def finished(p: CurvePoint) -> bool:
         return (p.coords[0] <= r_min or abs(p.coords[1]) >= load_cap
-                or (p.coords.size > 2 and p.coords[2] >= h_cap))
+                or (p.coords.size > 2 and p.coords[2] >= h_cap)
+                or _inner_neck(p.payload, layout) <= r_min)
 
     def on_point(p: CurvePoint):
         if progress is not None:
@@ -1023,6 +1048,32 @@ def _run(setup: NeckSetup, start: List[CurvePoint], radius_min: float, tol: floa
     except ContinuationError as exc:
         reached = exc.points[-1].coords[0] * ell if exc.points else float("nan")
         raise NeckSolveError(f"{setup.case}: continuation stuck at collar radius {reached:.6g} nm: {exc}") from exc
+
+
+def _inner_neck(sol: _Sol, prob: _Problem) -> float:
+    """Smallest local minimum of r farther than NECK_WINDOW from the collar centre (scaled; inf if none).
+
+    The trace stops when it reaches the collar's target radius: a second neck that narrows away
+    from the collar (the study's area-fixed base beyond its load maximum: below a bulb whose
+    tension the radial collar force has made negative) closes the membrane as well, and following
+    it further needs ever more nodes for a neck that is no longer the collar's.  The collar's own
+    neck (within NECK_WINDOW of its centre, :func:`_neck_radius`) and the end points (the cap's
+    pole hole, the tubule's tip hole: boundaries) are not counted.
+    """
+    nc = prob.nc
+    s_parts, r_parts, offset = [], [], 0.0
+    for k in range(prob.nseg):
+        sk = _arc(prob, k, sol.t, sol.lengths[k])[0] + offset
+        rk = sol.y[k * nc + R]
+        order = np.argsort(sk)
+        s_parts.append(sk[order] if k == 0 else sk[order][1:])          # the junction node once
+        r_parts.append(rk[order] if k == 0 else rk[order][1:])
+        offset += sol.lengths[k]
+    s, r = np.concatenate(s_parts), np.concatenate(r_parts)
+    s_c = sol.lengths[0] if prob.nseg == 2 else 0.0
+    inner = np.nonzero((r[1:-1] < r[:-2]) & (r[1:-1] <= r[2:]))[0] + 1
+    inner = inner[np.abs(s[inner] - s_c) * prob.ell > NECK_WINDOW]
+    return float(np.min(r[inner])) if inner.size else math.inf
 
 
 def _start(setup: NeckSetup, first_step: float, tol: float) -> List[CurvePoint]:
@@ -1071,9 +1122,10 @@ def trace_constriction(setup: NeckSetup, radius_min: float, points: int = 100, t
                        height_max: float = math.inf) -> NeckCurve:
     """Pseudo-arclength continuation of (collar radius, line load) from the unpinched shape.
 
-    Continues until the collar radius falls to ``radius_min`` (nm) or |line
-    load| reaches ``load_max`` (pN/nm), passing folds.  A coarse adaptive
-    pass (tolerance 1e-6) measures the curve length L; the fine pass uses
+    Continues until the collar radius falls to ``radius_min`` (nm), |line
+    load| reaches ``load_max`` (pN/nm), or a neck away from the collar narrows
+    to ``radius_min`` (:func:`_inner_neck`; ``NeckCurve.stop`` says which), passing folds.  A coarse adaptive
+    pass (tolerance COARSE_TOL = 1e-4) measures the curve length L; the fine pass uses
     steps ≤ L/points, so the curve has at least about ``points`` states.
     Failed steps are retried at half length (solvers.continuation); a stuck
     continuation raises NeckSolveError.  Limit points are located by a
@@ -1112,7 +1164,18 @@ def trace_constriction(setup: NeckSetup, radius_min: float, points: int = 100, t
         stable.append((folds % 2 == 0) == start_stable)
     if progress is not None:
         progress(1.0)
-    return NeckCurve(setup, states, stable, limits, ref)
+    last = states[-1]
+    if last.collar_radius <= radius_min:
+        stop = "collar radius"
+    elif abs(last.line_load) >= load_max:
+        stop = "load"
+    elif setup.case == "tubule" and setup.height == "free" and last.height >= height_max:
+        stop = "height"
+    else:
+        stop = "inner neck"
+        logger.info("%s: stopped at collar radius %.4g nm: a neck away from the collar narrowed to %.4g nm "
+                    "(radius_min %g nm)", setup.case, last.collar_radius, last.inner_neck, radius_min)
+    return NeckCurve(setup, states, stable, limits, ref, stop)
 
 
 def _vertex(x: np.ndarray, y: np.ndarray) -> float:
