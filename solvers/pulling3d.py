@@ -51,7 +51,7 @@ from petsc4py import PETSc
 from constrict import compat
 from constrict.fields import Surface, gather_p2_surface
 from geometry import charts, surfaces
-from solvers.loadstepping import ContinuationError, StepControl, step_load
+from solvers.continuation import ContinuationError, StepRules, natural_parameter
 from solvers.newton import NewtonResult, NewtonSolver, assemble_scalar, default_options
 from weakforms import helfrich as hf
 
@@ -317,9 +317,9 @@ class TubePulling3D:
     def continuation(self, loading, fem_options) -> Iterator[dict]:
         """Converged steps from zero load to the target of ``loading`` (see module docstring)."""
         stop = loading.height_max if self.control == "height" else loading.force_max
-        ctl = StepControl(fem_options.initial_step, fem_options.min_step, fem_options.max_step,
-                          fem_options.max_failures)
-        for step in step_load(self, 0.0, stop, ctl):
+        rules = StepRules(fem_options.initial_step, fem_options.min_step, fem_options.max_step,
+                          max_failures=fem_options.max_failures)
+        for step in natural_parameter(self, 0.0, stop, rules):
             rec = self.record()
             rec.update(load=step.load, newton_iterations=step.iterations,
                        relax_iterations=self.relax_iterations,
