@@ -1032,11 +1032,14 @@ def _run(setup: NeckSetup, start: List[CurvePoint], radius_min: float, tol: floa
     h_cap = height_max / ell
 
     layout = _Problem(setup, "force")
+    # a neck away from the collar stops the trace when it is narrower than radius_min and than half
+    # of the unpinched shape's own narrowest such neck (a tube's undulation is not a closing neck)
+    inner_min = min(r_min, 0.5 * _inner_neck(start[0].payload, layout))
 
     def finished(p: CurvePoint) -> bool:
         return (p.coords[0] <= r_min or abs(p.coords[1]) >= load_cap
                 or (p.coords.size > 2 and p.coords[2] >= h_cap)
-                or _inner_neck(p.payload, layout) <= r_min)
+                or _inner_neck(p.payload, layout) <= inner_min)
 
     def on_point(p: CurvePoint):
         if progress is not None:
@@ -1124,7 +1127,8 @@ def trace_constriction(setup: NeckSetup, radius_min: float, points: int = 100, t
 
     Continues until the collar radius falls to ``radius_min`` (nm), |line
     load| reaches ``load_max`` (pN/nm), or a neck away from the collar narrows
-    to ``radius_min`` (:func:`_inner_neck`; ``NeckCurve.stop`` says which), passing folds.  A coarse adaptive
+    to ``radius_min`` and to half its unpinched radius (:func:`_inner_neck`; ``NeckCurve.stop``
+    says which), passing folds.  A coarse adaptive
     pass (tolerance COARSE_TOL = 1e-4) measures the curve length L; the fine pass uses
     steps ≤ L/points, so the curve has at least about ``points`` states.
     Failed steps are retried at half length (solvers.continuation); a stuck

@@ -265,3 +265,33 @@ def test_neck_cap_config_runs(tmp_path):
     assert all(s.cell_type == "quad" and "mean_curvature_per_nm" in s.point_data for _, s in steps)
     assert {p.name for p in (out / "figures").glob("*.png")} >= {"load_constriction.png", "stiffness.png",
                                                                 "energy.png", "shapes_cap.png"}
+
+
+def test_base_study_traces_a_bounded_mesh():
+    """neck_base_study (area fixed, end height free, the study's area band) traced to 2.5 nm of
+    constriction: before the memory fix its coarse pass grew solve_bvp's mesh to 60,000 nodes (> 15 GB).
+    Bounds: < 2,000 nodes (measured ≤ 600 on this stretch) and < 20 s (measured ~3 s).  The physics
+    of the stretch: the tension above the band drops by the tangential part of the radial force,
+    radial load × |cos ψ_c| (within 2 %: the band has a finite width over which ψ varies; measured
+    < 1 %), and the area-fixed tube end retracts."""
+    import time
+
+    from constrict.config import load_config
+    from studies.neck_constriction import setup_for
+
+    cfg = load_config("neck_base_study")
+    setup = setup_for(cfg, "base")
+    start = time.perf_counter()
+    curve = trace_constriction(setup, 28.5, points=20, tol=cfg.continuation.tol)
+    elapsed = time.perf_counter() - start
+    nodes = max(st.sol.t.size for st in curve.states)
+    last = curve.states[-1]
+    j = int(np.argmin(np.abs(last.s - last.sol.lengths[0] * setup.length_unit)))
+    drop = last.tension[0] - last.tension[-1]
+    print(f"\nbase study to r_c {last.collar_radius:.3f} nm: {len(curve.states)} points, {elapsed:.1f} s, "
+          f"{nodes} nodes; tension drop {drop:.4f} vs {last.radial_load * abs(math.cos(last.psi[j])):.4f}; "
+          f"end height {last.height:.2f} nm")
+    assert curve.stop == "collar radius" and last.collar_radius <= 28.5
+    assert nodes < 2000 and elapsed < 20.0
+    assert drop == pytest.approx(last.radial_load * abs(math.cos(last.psi[j])), rel=0.02)
+    assert last.height < curve.reference.height - 5.0
