@@ -274,9 +274,7 @@ def run(cfg, run) -> dict:
         if interrupt is not None:
             break
     summary = {}
-    if run.is_root:
-        if interrupt is not None:
-            _write_partial_3d_profile(run)
+    if run.is_root:   # (on an interrupt run_3d has written profile_3d.csv from its last field step)
         try:
             summary = plot(run.path, cfg, figures=cfg.output.figures)
         except Exception as exc:  # noqa: BLE001 - after an interrupt the CSVs may be partial
@@ -288,16 +286,6 @@ def run(cfg, run) -> dict:
     if failures:
         raise ModelFailed("; ".join(failures))
     return summary
-
-
-def _write_partial_3d_profile(run) -> None:
-    """After an interrupt: profile_3d.csv from the last surface file written, if run_3d did not write it."""
-    fields = run.path / "fields"
-    if (run.path / "profile_3d.csv").exists() or not fields.is_dir():
-        return
-    surfaces = sorted(fields.glob("surface_*.vtu"))
-    if surfaces:
-        _write_3d_profile(run, surfaces[-1])
 
 
 def summarize(run_dir: Path, cfg) -> dict:
