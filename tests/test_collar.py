@@ -115,3 +115,39 @@ def test_sweep_items_are_validated_one_by_one():
     with pytest.raises(ConfigError, match="only one key"):
         load_config("neck_base", ["collar.height=[1, 2]"])
     assert load_config("neck_base").sweep() == ("collar.base_position", (6.0, 8.0, 10.0, 12.5))
+
+
+def test_ufl_band_is_the_numpy_band_on_a_3d_surface():
+    """The 3D model's collar density (band_ufl) is the axisymmetric one (band): on the P2
+    cylinder of R = 20 nm, L = 40 nm, the band in the reference height z integrates to
+    2πR·width (the closed form ∫φ dz = width, edges 20 nm from the band) and its values at
+    the nodes equal numpy's band."""
+    import math
+
+    import numpy as np
+    import ufl
+    from dolfinx import fem
+    from petsc4py import PETSc
+
+    from constrict import compat
+    from solvers.newton import assemble_scalar
+    from shell_cases import cylinder_shell
+    from weakforms.collar import band, band_ufl
+
+    R, L, z_p, width, w = 20.0, 40.0, -20.0, 1.0, 0.25
+    shell = cylinder_shell(R, L, h3d=1.0)
+    const = lambda v: fem.Constant(shell.mesh, PETSc.ScalarType(v))  # noqa: E731
+    phi = band_ufl(shell.X0[2] - const(z_p), const(width), const(w))
+    integral = assemble_scalar(compat.form(phi * shell.ref.area_density * shell.dx, optimize=False))
+    # tolerance: the quadrature (degree 6) of a band with 0.25 nm edges on 1 nm P2 elements,
+    # measured −2.5e-5 relative (the P2 cylinder's own area is 2πRL to 1e-9)
+    assert integral == pytest.approx(2.0 * math.pi * R * width, rel=1e-4)
+    # pointwise: the UFL band interpolated at the P2 nodes equals the numpy band there
+    V = compat.lagrange_space(shell.mesh, 2)
+    f = fem.Function(V)
+    z_nodes = fem.Function(V)
+    z_nodes.interpolate(lambda x: -R * np.log(np.sqrt(x[0] ** 2 + x[1] ** 2)))  # the chart's z (rho_in = 1)
+    expr_points = V.element.interpolation_points() if callable(getattr(V.element, "interpolation_points", None)) \
+        else V.element.interpolation_points
+    f.interpolate(fem.Expression(band_ufl(z_nodes - z_p, width, w), expr_points))
+    np.testing.assert_allclose(f.x.array, band(z_nodes.x.array - z_p, width, w), rtol=0, atol=1e-12)

@@ -28,7 +28,7 @@ import math
 
 import numpy as np
 
-__all__ = ["SIDES", "edges", "band", "band_slope", "band_integral", "study_width", "study_area"]
+__all__ = ["SIDES", "edges", "band", "band_ufl", "band_slope", "band_integral", "study_width", "study_area"]
 
 SIDES = ("centred", "below", "above")
 
@@ -49,6 +49,19 @@ def band(d, width: float, w: float, side: str = "centred"):
     e0, e1 = edges(width, side)
     d = np.asarray(d, float)
     return 0.5 * (np.tanh((d - e0) / w) - np.tanh((d - e1) / w))
+
+
+def band_ufl(d, width, w, side: str = "centred"):
+    """The same φ(d) as a UFL expression (the 3D model's collar density in its forms).
+
+    ``d`` is a UFL expression of the coordinate minus the pinch point (e.g. the
+    reference height Z0 − z_p); ``width`` and ``w`` may be numbers or
+    ``dolfinx.fem.Constant`` s, so moving or resizing the collar recompiles nothing.
+    """
+    import ufl
+
+    e0, e1 = edges(1.0, side)          # edges per unit width
+    return 0.5 * (ufl.tanh((d - e0 * width) / w) - ufl.tanh((d - e1 * width) / w))
 
 
 def band_slope(d, width: float, w: float, side: str = "centred"):
