@@ -267,9 +267,10 @@ def render_run(run_dir: Path, *, time_label: str = "load", sections: dict[str, f
 def render_in_subprocess(run_dir: Path, timeout: float = 1800.0) -> tuple[bool, str]:
     """``constrict movie RUN_DIR`` in a child process: what ``output.movie`` runs at the end of a run.
 
-    Measured: VTK 9.7 (PyPI) aborts (std::bad_alloc in its scalar-bar layout)
-    when it renders in a process that has loaded dolfinx and PETSc, while the
-    same frames render in a fresh process. A child keeps that, and any driver
+    Measured: VTK 9.7 (PyPI) aborted (std::bad_alloc in its scalar-bar layout)
+    when it rendered inside a neck-study run (a process that had loaded
+    dolfinx and PETSc for the run metadata), while the same frames rendered
+    in a fresh process; the exact trigger was not isolated. A child keeps that, and any driver
     crash, away from the run, whose results are complete by then. Returns
     (ok, the child's last stderr line or its stdout).
     """
