@@ -33,6 +33,7 @@ __all__ = [
     "StudyKind",
     "TubePullingConfig",
     "NeckConstrictionConfig",
+    "Neck3dConfig",
     "load_config",
     "resolve_config_path",
     "shipped_configs",
@@ -569,6 +570,118 @@ class NeckConstrictionConfig:
                 raise ConfigError(f"collar.{key} = {value:g} must be < {name} = {top:g} (nm)")
 
 
+# ---------------------------------------------------------------------------
+# The 3D neck-constriction schema
+# ---------------------------------------------------------------------------
+NECK3D_CASES = ("tube",)
+
+
+@dataclass(frozen=True)
+class Neck3dStudySection:
+    """What is run: one collar case in 3D, and the axisymmetric curve of the same problem beside it."""
+
+    kind: str = param("neck3d", type=str, choices=("neck3d",),
+                      doc="study kind; selects the schema and the driver module")
+    title: str = param("3D neck constriction by a collar", type=str, doc="free text, shown by `constrict list`")
+    case: str = param("tube", type=str, choices=NECK3D_CASES,
+                      doc='the 3D case: "tube" (clamped cylinder, area fixed; cap, base and tubule are not built yet)')
+    compare_axisym: bool = param(True, type=bool,
+                                 doc="also trace the axisymmetric curve of the same problem (series_axisym.csv)")
+
+
+@dataclass(frozen=True)
+class Neck3dGeometrySection:
+    """The reference tube: a cylinder between two clamped ends (u = 0, normal held radial)."""
+
+    radius: float = param(20.0, type=float, units="nm", gt=0.0, le=LENGTH_MAX, doc="tube radius R")
+    tube_length: float = param(100.0, type=float, units="nm", gt=0.0, le=LENGTH_MAX, doc="tube length L")
+
+
+@dataclass(frozen=True)
+class Neck3dCollarSection:
+    """The collar: a material tanh band of pressure in the reference arc length (weakforms.collar)."""
+
+    height: float = param(1.0, type=float, units="nm", gt=0.0, le=HOLE_MAX, doc="band height h (line load = pressure × h)")
+    edge_width: float = param(0.25, type=float, units="nm", gt=0.0, le=HOLE_MAX, doc="tanh edge width w")
+    position: float = param(50.0, type=float, units="nm", gt=0.0, le=LENGTH_MAX,
+                            doc="reference arc length of the collar centre from the first (bottom) edge")
+    direction: str = param("radial", type=str, choices=("radial", "normal"),
+                           doc='"radial" (the study\'s code; conservative) or "normal" (follower pressure)')
+
+
+@dataclass(frozen=True)
+class Neck3dControlSection:
+    """Continuation: the collar radius prescribed (pressure unknown, bordered Newton) or the pressure."""
+
+    mode: str = param("radius", type=str, choices=("radius", "pressure"),
+                      doc='"radius": collar radius prescribed, pressure computed; "pressure": pressure prescribed')
+    radius_min: float = param(5.0, type=float, units="nm", gt=0.0, le=LENGTH_MAX,
+                              doc="radius control: final collar radius; < geometry.radius")
+    pressure_max: float = param(1.0, type=float, units="pN/nm²", gt=0.0, le=LINE_LOAD_MAX,
+                                doc="pressure control: final collar pressure")
+    initial_step: float = param(0.5, type=float, units="nm or pN/nm²", gt=0.0, le=STEP_MAX, doc="first step")
+    min_step: float = param(0.01, type=float, units="nm or pN/nm²", gt=0.0, le=STEP_MAX,
+                            doc="smallest step before giving up; < initial_step")
+    max_step: float = param(1.0, type=float, units="nm or pN/nm²", gt=0.0, le=STEP_MAX, doc="largest step; >= initial_step")
+    max_failures: int = param(6, type=int, ge=1, le=1000, doc="consecutive failed steps before giving up")
+    axisym_tol: float = param(1e-6, type=float, gt=0.0, le=1e-3, doc="solve_bvp tolerance of the axisymmetric curve")
+
+
+@dataclass(frozen=True)
+class Neck3dFemSection:
+    """The 3D shell: mesh sizes on the surface, stabilisation and Newton."""
+
+    mesh_size: float = param(2.0, type=float, units="nm", gt=0.0, le=MESH_SIZE_MAX, doc="element size away from the collar")
+    collar_mesh_size: float = param(0.5, type=float, units="nm", gt=0.0, le=MESH_SIZE_MAX,
+                                    doc="element size at the collar; <= mesh_size")
+    collar_refine_width: float = param(3.0, type=float, units="nm", ge=0.0, le=LENGTH_MAX,
+                                       doc="half-width of the band around the collar meshed at collar_mesh_size")
+    size_growth: float = param(0.3, type=float, gt=0.0, le=10.0,
+                               doc="growth of the element size per nm of arc length beyond that band")
+    penalty_alpha: float = param(8.0, type=float, gt=0.0, le=1e3, doc="C0 interior-penalty α")
+    shear_modulus: float = param(1.0, type=float, units="pN/nm", ge=0.0, le=TENSION_MAX,
+                                 doc="shear stabilisation modulus μ (updated reference: the last converged state)")
+    relax_passes: int = param(2, type=int, ge=0, le=50, doc="re-solves per step with the shear reference moved to the state")
+    quadrature_degree: int = param(6, type=int, ge=2, le=12, doc="quadrature degree of every form")
+    newton_rtol: float = param(1e-10, type=float, gt=0.0, le=1e-2, doc="Newton relative residual tolerance")
+    newton_atol: float = param(1e-6, type=float, units="pN", gt=0.0, le=1e-1, doc="Newton absolute residual tolerance")
+    newton_max_it: int = param(15, type=int, ge=1, le=1000, doc="Newton iterations per solve")
+
+
+@dataclass(frozen=True)
+class Neck3dConfig:
+    """3D collar constriction on the generic shell model (issue #7), with its axisymmetric twin."""
+
+    study: Neck3dStudySection = field(default_factory=Neck3dStudySection)
+    membrane: NeckMembraneSection = field(default_factory=NeckMembraneSection)
+    geometry: Neck3dGeometrySection = field(default_factory=Neck3dGeometrySection)
+    collar: Neck3dCollarSection = field(default_factory=Neck3dCollarSection)
+    control: Neck3dControlSection = field(default_factory=Neck3dControlSection)
+    fem: Neck3dFemSection = field(default_factory=Neck3dFemSection)
+    output: OutputSection = field(default_factory=OutputSection)
+    name: str = field(default="config", compare=False)
+
+    def check(self) -> None:
+        g, c, k, f = self.geometry, self.collar, self.control, self.fem
+        if not c.position < g.tube_length:
+            raise ConfigError(f"collar.position = {c.position:g} must be < geometry.tube_length = {g.tube_length:g} (nm)")
+        if k.mode == "radius" and not k.radius_min < g.radius:
+            raise ConfigError(f"control.radius_min = {k.radius_min:g} must be < geometry.radius = {g.radius:g} (nm)")
+        if k.min_step >= k.initial_step:
+            raise ConfigError(f"control.min_step = {k.min_step:g} must be < control.initial_step = {k.initial_step:g}")
+        if k.max_step < k.initial_step:
+            raise ConfigError(f"control.max_step = {k.max_step:g} must be >= control.initial_step = {k.initial_step:g}")
+        if f.collar_mesh_size > f.mesh_size:
+            raise ConfigError(f"fem.collar_mesh_size = {f.collar_mesh_size:g} must be <= fem.mesh_size = {f.mesh_size:g} (nm)")
+        # cells ≈ area / (0.43 h²): refuse meshes that would not fit in memory
+        cells = 2 * math.pi * g.radius * g.tube_length / (0.43 * f.mesh_size ** 2) + \
+            2 * math.pi * g.radius * 2 * (f.collar_refine_width + 5.0) / (0.43 * f.collar_mesh_size ** 2)
+        if cells > 400_000:
+            raise ConfigError(f"fem.mesh_size = {f.mesh_size:g}, fem.collar_mesh_size = {f.collar_mesh_size:g}: about "
+                              f"{cells:.3g} cells (> 400000, beyond this machine's memory for the direct solver); "
+                              "raise the sizes")
+
+
 @dataclass(frozen=True)
 class StudyKind:
     """A registered study kind: its config schema and the module holding ``run(cfg, run)``."""
@@ -581,6 +694,7 @@ class StudyKind:
 STUDY_KINDS: dict[str, StudyKind] = {
     "tube_pulling": StudyKind(schema=TubePullingConfig, driver="studies.tube_pulling"),
     "neck_constriction": StudyKind(schema=NeckConstrictionConfig, driver="studies.neck_constriction"),
+    "neck3d": StudyKind(schema=Neck3dConfig, driver="studies.neck3d"),
 }
 
 

@@ -147,3 +147,60 @@ def disk_chart(radius: float, size: float, comm=MPI.COMM_WORLD) -> Chart:
     mesh, _, facet_tags = compat.model_to_mesh(gmsh.model, comm, 0, gdim=2)
     gmsh.model.remove()
     return Chart(mesh, facet_tags, 0.0, radius)
+
+
+#: first tag of the interior rings embedded by :func:`ring_annulus_chart` (ring k has RING + k)
+RING = 20
+
+
+def ring_annulus_chart(inner_radius: float, outer_radius: float, size, rings=(),
+                       comm=MPI.COMM_WORLD) -> Chart:
+    """Annulus chart whose mesh follows the circles ``rings`` (chart radii), with a size function.
+
+    ``size(ρ)`` is the element size in the chart at chart radius ρ (a Python
+    callable, evaluated by gmsh's size callback), e.g. ρ·h(s)/r(s) for a
+    conformal chart of a profile with 3D size h (:mod:`geometry.surfaces`).
+    Each ring is an interface between two surfaces (OCC fragment), so its
+    facets are mesh edges tagged ``RING + k`` (the collar's material ring: its
+    nodes are exactly on the circle). Edges ``INNER`` and ``OUTER`` as
+    :func:`annulus_chart`.
+    """
+    rings = sorted(float(r) for r in rings)
+    if not 0.0 < inner_radius < outer_radius:
+        raise ValueError(f"annulus needs 0 < inner_radius < outer_radius, got {inner_radius}, {outer_radius}")
+    if any(not inner_radius < r < outer_radius for r in rings):
+        raise ValueError(f"rings {rings} must lie inside the annulus ({inner_radius}, {outer_radius})")
+    gmsh = _gmsh_session()
+    gmsh.model.add("ring_annulus")
+    occ = gmsh.model.occ
+    outer = occ.addDisk(0, 0, 0, outer_radius, outer_radius)
+    hole = occ.addDisk(0, 0, 0, inner_radius, inner_radius)
+    annulus, _ = occ.cut([(2, outer)], [(2, hole)])
+    circles = [(1, occ.addCircle(0, 0, 0, r)) for r in rings]
+    if circles:
+        occ.fragment(annulus, circles)
+    occ.synchronize()
+    surfaces = gmsh.model.getEntities(2)
+    gmsh.model.addPhysicalGroup(2, [s[1] for s in surfaces], SURFACE)
+    groups = {INNER: [], OUTER: [], **{RING + k: [] for k in range(len(rings))}}
+    for _, tag in gmsh.model.getEntities(1):
+        bb = gmsh.model.getBoundingBox(1, tag)
+        radius = max(abs(bb[0]), abs(bb[3]), abs(bb[1]), abs(bb[4]))
+        named = [(abs(radius - inner_radius), INNER), (abs(radius - outer_radius), OUTER)]
+        named += [(abs(radius - r), RING + k) for k, r in enumerate(rings)]
+        groups[min(named)[1]].append(tag)
+    for value, tags in groups.items():
+        gmsh.model.addPhysicalGroup(1, tags, value)
+    # gmsh 4.8 calls (dim, tag, x, y, z), later versions add the current size lc
+    gmsh.model.mesh.setSizeCallback(lambda dim, tag, x, y, *rest: float(size(np.hypot(x, y))))
+    for opt in ("Mesh.MeshSizeExtendFromBoundary", "Mesh.MeshSizeFromPoints",
+                "Mesh.MeshSizeFromCurvature"):
+        gmsh.option.setNumber(opt, 0)
+    gmsh.model.mesh.generate(2)
+    gmsh.model.mesh.optimize("Netgen")
+    mesh, _, facet_tags = compat.model_to_mesh(gmsh.model, comm, 0, gdim=2)
+    if hasattr(gmsh.model.mesh, "removeSizeCallback"):
+        gmsh.model.mesh.removeSizeCallback()
+    gmsh.model.remove()
+    log.info("ring annulus chart: %d cells, %d rings", mesh.topology.index_map(2).size_global, len(rings))
+    return Chart(mesh, facet_tags, inner_radius, outer_radius)

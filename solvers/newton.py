@@ -23,6 +23,7 @@ import contextlib
 import logging
 from dataclasses import dataclass
 
+import numpy as np
 import dolfinx.fem as fem
 import dolfinx.fem.petsc as fem_petsc
 from petsc4py import PETSc
@@ -200,3 +201,118 @@ def assemble_scalar(form) -> float:
 
         value = comm.allreduce(value, op=MPI.SUM)
     return float(value)
+
+
+class BorderedNewton:
+    """Newton's method for F(w, P) = 0, c(w) = 0: one extra unknown P and one scalar constraint.
+
+    F(w, P) = F₀(w) + P G(w) is the residual of a :class:`NewtonSolver` whose
+    load factor P (a ``fem.Constant``) enters linearly, G = ∂F/∂P its compiled
+    form; c(w) a scalar measure minus its target (displacement control, e.g.
+    the collar radius with the collar pressure unknown). Each iteration solves
+    the bordered system
+
+        [ J  G ] [δw]     [F]
+        [ gᵀ 0 ] [δP] = − [c],    g = ∂c/∂w,
+
+    by block elimination on one factorization of J (Keller's bordering
+    algorithm; Allgower & Georg, ch. 10): J a = F, J b = G, then
+    δP = (c − g·a)/(g·b) and δw = −a − δP b, shortened after the first
+    iteration by backtracking (t = 1, ½, ... until ‖F‖ decreases; the first
+    one is the tangent step to the new constraint and raises ‖F‖). Converged when ‖F‖ ≤ atol or
+    ‖F‖ ≤ rtol‖F₀‖, and |c| ≤ ctol; anything else is a failure.
+
+    ``constraint()`` returns (c, g) at the current w, g a PETSc Vec in the
+    layout of w (zero at Dirichlet dofs); it must be collective. ``fixed_dofs``:
+    the local indices of the Dirichlet dofs (G is zeroed there).
+    """
+
+    def __init__(self, newton: NewtonSolver, pressure, load_form, constraint, ctol: float, fixed_dofs):
+        self.newton = newton
+        self.pressure = pressure
+        self.load_form = load_form
+        self.constraint = constraint
+        self.ctol = float(ctol)
+        self._load = newton.vector.duplicate()
+        self._a = newton.vector.duplicate()
+        self._b = newton.vector.duplicate()
+        self._bc_dofs = np.asarray(fixed_dofs, dtype=np.int32)   # local indices of the Dirichlet dofs
+
+    def _tolerances(self):
+        rtol, atol, _, max_it = self.newton.snes.getTolerances()
+        return rtol, atol, max_it
+
+    def solve(self) -> NewtonResult:
+        nt = self.newton
+        x = compat.petsc_vec(nt.w)
+        ksp = nt.snes.getKSP()
+        with nt.project_defaults():
+            rtol, atol, max_it = self._tolerances()
+            ksp.setFromOptions()
+            norm0 = None
+            for it in range(max_it + 1):
+                nt._assemble_residual(nt.snes, x, nt.vector)
+                norm = nt.vector.norm()
+                c, g = self.constraint()
+                if norm0 is None:
+                    norm0 = norm
+                log.debug("bordered Newton %d: |F| = %.3e, c = %.3e, P = %.6g", it, norm, c,
+                          float(self.pressure.value))
+                if not np.isfinite(norm) or not np.isfinite(c):
+                    return NewtonResult(False, it, -1, norm, failure="bordered Newton: residual not finite")
+                if (norm <= atol or norm <= rtol * norm0) and abs(c) <= self.ctol:
+                    log.debug("bordered Newton converged in %d iterations, |F| = %.3e, c = %.2e", it, norm, c)
+                    return NewtonResult(True, it, 2, norm)
+                if it == max_it:
+                    break
+                nt._assemble_jacobian(nt.snes, x, nt.matrix, nt.matrix)
+                with self._load.localForm() as local:
+                    local.set(0.0)
+                fem_petsc.assemble_vector(self._load, self.load_form)
+                self._load.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+                self._load.array[self._bc_dofs[self._bc_dofs < self._load.getLocalSize()]] = 0.0
+                ksp.setOperators(nt.matrix)
+                ksp.solve(nt.vector, self._a)
+                ksp.solve(self._load, self._b)
+                if ksp.getConvergedReason() < 0:
+                    return NewtonResult(False, it, ksp.getConvergedReason(), norm,
+                                        failure=f"bordered Newton: linear solve failed ({ksp.getConvergedReason()})")
+                gb = g.dot(self._b)
+                if gb == 0.0 or not np.isfinite(gb):
+                    return NewtonResult(False, it, -1, norm, failure="bordered Newton: singular border (g·J⁻¹G = 0)")
+                dP = (c - g.dot(self._a)) / gb
+                self._a.axpy(dP, self._b)            # the full update is −(a + δP b)
+                # the first update is the tangent step to the new constraint: taken whole
+                self._line_search(x, norm, dP, cuts=0 if it == 0 else 4)
+        return NewtonResult(False, max_it, -5, norm,
+                            failure=f"bordered Newton: no convergence in {max_it} iterations "
+                                    f"(|F| = {norm:.3e}, constraint {c:.3e})")
+
+    def _line_search(self, x, norm: float, dP: float, cuts: int = 4):
+        """x ← x − t(a + δP b), P ← P + t δP with t = 1, ½, ¼, ... until ‖F‖ decreases (backtracking;
+        the last t is taken if none does: the next iteration's Newton step decides)."""
+        nt = self.newton
+        x0 = x.copy()
+        p0 = float(self.pressure.value)
+        t = 1.0
+        try:
+            for cut in range(cuts + 1):
+                x0.copy(x)
+                x.axpy(-t, self._a)
+                x.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
+                self.pressure.value = p0 + t * dP
+                if cut == cuts:
+                    break
+                nt._assemble_residual(nt.snes, x, nt.vector)
+                trial = nt.vector.norm()
+                if np.isfinite(trial) and trial < (1.0 - 1e-4 * t) * norm:
+                    break
+                t *= 0.5
+        finally:
+            x0.destroy()
+        if t < 1.0:
+            log.debug("bordered Newton: line search step %.3g", t)
+
+    def destroy(self):
+        for v in (self._load, self._a, self._b):
+            v.destroy()

@@ -49,7 +49,7 @@ import dolfinx.fem.petsc as fem_petsc
 from petsc4py import PETSc
 
 from constrict import compat
-from constrict.fields import Surface, gather_p2_surface
+from constrict.fields import Surface
 from geometry import charts, surfaces
 from solvers.continuation import ContinuationError, StepRules, natural_parameter
 from solvers.newton import NewtonResult, NewtonSolver, assemble_scalar, default_options
@@ -415,20 +415,7 @@ class TubePulling3D:
         return self._surface(self.X0.x.array.reshape(-1, 3))
 
     def _surface(self, points: np.ndarray) -> Surface | None:
-        cells = compat.cell_dofs(self.V_u)
-        lam_p1 = self.w.x.array[self.map_l]
-        lam = np.empty(points.shape[0])
-        p1_cells = compat.cell_dofs(self.V_l)
-        lam[cells[:, :3]] = lam_p1[p1_cells]
-        for node, (a, b) in zip((3, 4, 5), ((1, 2), (0, 2), (0, 1))):
-            lam[cells[:, node]] = 0.5 * (lam_p1[p1_cells[:, a]] + lam_p1[p1_cells[:, b]])
-        cell_dof = compat.cell_dofs(self.V_dg0)[:, 0]
-        h_vec, a_vec = (fem_petsc.assemble_vector(f) for f in (self._cell_H, self._cell_A))
-        for vec in (h_vec, a_vec):   # cell integrals: nothing to add across processes
-            vec.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
-        with h_vec.localForm() as h_local, a_vec.localForm() as a_local:
-            mean_h = h_local.array[cell_dof] / a_local.array[cell_dof]
-        h_vec.destroy()
-        a_vec.destroy()
-        return gather_p2_surface(self.V_u, points, {"tension_pN_per_nm": lam},
-                                 {"mean_curvature_per_nm": mean_h})
+        from solvers.shell3d import shell_surface
+
+        return shell_surface(self.V_u, self.V_l, self.V_dg0, points, self.w.x.array[self.map_l],
+                             self._cell_H, self._cell_A)

@@ -1,0 +1,475 @@
+"""A generic 3D Helfrich fluid shell on the conformal chart of a surface of revolution.
+
+The model is composed of parts, each chosen per case:
+
+* a **surface**: the chart (:func:`geometry.charts.ring_annulus_chart`, with
+  the collar's material ring as mesh edges) and the reference embedding X0 of
+  a meridian (:class:`geometry.surfaces.RevolvedProfile`), so any
+  axisymmetric equilibrium can be the start;
+* **energy terms** (:mod:`weakforms.helfrich`): Helfrich bending, the
+  tension multiplier λ ∈ P1 of area incompressibility J = 1 (Taylor–Hood with
+  u ∈ [P2]³), shear stabilisation measured from the last converged state, and
+  the C0 interior penalty;
+* **edge conditions** per chart edge (:class:`EdgeCondition`): clamped
+  (u = 0) and/or normal held at the reference normal (the rotation condition
+  of :func:`weakforms.helfrich.rotation_condition_terms`);
+* **loads** with ``update(value)``: the collar band (:class:`CollarLoad`);
+* **controls**: the collar pressure given (load control, SNES Newton) or the
+  collar radius given with the pressure unknown (displacement control,
+  :class:`solvers.newton.BorderedNewton`); the continuation
+  (:mod:`solvers.continuation`) knows nothing of either.
+
+Total potential (radial collar, density per reference area; model.md §3):
+
+    Π(u, λ) = ∫ [W J + λ(J − 1) + W_s] dA0 + Π_IP + Π_edges + P ∫ φ(m0) r(X) dA0,
+
+with r(X) = √(X² + Y²): its variation P∫ φ e_r·δu dA0 is the radial collar
+force −Pφ e_r per reference area (the study's code, conservative, so the
+tangent stays symmetric). The normal collar (force −Pφ n, a follower load)
+enters the residual only. φ is the band of :mod:`weakforms.collar` in a
+reference coordinate m0 along the meridian (arc length or area from the first
+edge): a material band, the 3D twin of the axisymmetric collar of measure
+"arclength"/"area" (with J = 1 the two are the same band). The line load is
+P·h, h the band's height (for an area band its area / 2πR).
+
+Shear stabilisation and its relaxation: as :mod:`solvers.pulling3d` (Sauer et
+al. 2017, updated reference, ``relax_passes`` re-solves per step with the
+reference moved to the converged state).
+"""
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import ufl
+import dolfinx.fem as fem
+import dolfinx.fem.petsc as fem_petsc
+from petsc4py import PETSc
+
+from constrict import compat
+from constrict.fields import Surface, gather_p2_surface
+from geometry import charts
+from solvers.newton import BorderedNewton, NewtonResult, NewtonSolver, assemble_scalar, default_options
+from weakforms import collar as collar_band
+from weakforms import helfrich as hf
+
+log = logging.getLogger(__name__)
+
+__all__ = ["EdgeCondition", "CollarLoad", "ShellModel", "PETSC_PREFIX", "fourier_amplitudes", "shell_surface"]
+
+#: PETSc options prefix of the 3D neck solver: PETSC_OPTIONS="-neck3d_snes_monitor" etc.
+PETSC_PREFIX = "neck3d_"
+
+
+@dataclass(frozen=True)
+class EdgeCondition:
+    """What holds one chart edge: ``clamp`` fixes u = 0 there (position), ``hold_normal``
+    holds the normal at the reference normal (a clamped, or "ψ given", edge)."""
+
+    clamp: bool = True
+    hold_normal: bool = True
+
+
+class CollarLoad:
+    """The collar band: pressure P (pN/nm²) on φ(m0 − position) ∈ [0, 1] per reference area.
+
+    ``coordinate``: the reference meridian coordinate m0 as a fem.Function (nm or nm²);
+    ``width``/``edge_width``/``position`` in the same unit (:func:`weakforms.collar.band_ufl`);
+    ``direction`` "radial" (−Pφ e_r, in the energy) or "normal" (−Pφ n, in the residual);
+    ``nominal_height`` h (nm) of the line load P·h.
+    """
+
+    def __init__(self, mesh, coordinate, position: float, width: float, edge_width: float,
+                 direction: str = "radial", side: str = "centred", nominal_height: float = 1.0):
+        if direction not in ("radial", "normal"):
+            raise ValueError(f"collar direction must be 'radial' or 'normal', got {direction!r}")
+        const = lambda v: fem.Constant(mesh, PETSc.ScalarType(v))  # noqa: E731
+        self.pressure = const(0.0)
+        self.position = const(position)
+        self.width = const(width)
+        self.edge_width = const(edge_width)
+        self.direction = direction
+        self.nominal_height = float(nominal_height)
+        self.density = collar_band.band_ufl(coordinate - self.position, self.width, self.edge_width, side)
+
+    def update(self, pressure: float):
+        self.pressure.value = pressure
+
+    @property
+    def line_load(self) -> float:
+        """P·h (pN/nm)."""
+        return float(self.pressure.value) * self.nominal_height
+
+    def energy(self, x, ref, dx, pressure=None):
+        """P ∫ φ r(X) dA0 for the radial collar (None for the normal one)."""
+        if self.direction != "radial":
+            return None
+        P = self.pressure if pressure is None else pressure
+        return P * self.density * ufl.sqrt(x[0] ** 2 + x[1] ** 2) * ref.area_density * dx
+
+    def virtual_work(self, kin, ref, v, dx, pressure=None):
+        """−∫ f·v dA0 = P ∫ φ n·v dA0 for the normal collar (None for the radial one)."""
+        if self.direction != "normal":
+            return None
+        P = self.pressure if pressure is None else pressure
+        return P * self.density * ufl.dot(kin.normal, v) * ref.area_density * dx
+
+
+def fourier_amplitudes(theta: np.ndarray, radius: np.ndarray, modes=range(1, 7)) -> dict:
+    """Amplitudes |c_n|/c_0 of r(θ) = c_0 + Σ c_n e^{inθ} on a closed ring of points.
+
+    The ring's points are sorted by angle and r(θ) integrated as a periodic
+    piecewise-linear function (trapezoid rule on the uneven spacing).
+    """
+    order = np.argsort(theta)
+    t = np.concatenate([theta[order], [theta[order][0] + 2 * math.pi]])
+    r = np.concatenate([radius[order], [radius[order][0]]])
+    dt = np.diff(t)
+    mean = float(np.sum(0.5 * (r[1:] + r[:-1]) * dt)) / (2 * math.pi)
+    out = {}
+    for n in modes:
+        f = r * np.exp(-1j * n * t)
+        c = np.sum(0.5 * (f[1:] + f[:-1]) * dt) / math.pi
+        out[n] = float(abs(c)) / (2.0 * mean) if mean > 0 else math.nan
+    return out
+
+
+class ShellModel:
+    """The shell on a chart, with its edges, its collar and its two controls.
+
+    Parameters
+    ----------
+    chart : :class:`geometry.charts.Chart` with INNER, OUTER and the collar ring ``charts.RING``.
+    embedding : callable chart points → X0 (3, N) (nm).
+    coordinate : callable chart points → m0 (the collar band's reference coordinate).
+    membrane : kappa [pN·nm], kappa_gauss [pN·nm], spontaneous_curvature [1/nm], sigma [pN/nm]
+        (σ is the initial λ: the unpinched state's tension).
+    fem_options : penalty_alpha, shear_modulus, relax_passes, quadrature_degree,
+        newton_rtol, newton_atol, newton_max_it.
+    edges : {chart tag: EdgeCondition}.
+    collar : dict of :class:`CollarLoad`'s keyword arguments (position, width, ...).
+    """
+
+    def __init__(self, chart, embedding, coordinate, membrane, fem_options, edges: dict,
+                 collar: dict, comm=None, initial_tension=None):
+        from mpi4py import MPI
+
+        self.comm = comm or MPI.COMM_WORLD
+        self.chart = chart
+        self.mesh = mesh = chart.mesh
+        self.edges = dict(edges)
+        self.relax_passes = int(fem_options.relax_passes)
+        self.relax_iterations = 0
+        self._relax_failure = ""
+        elem_u = compat.lagrange_element(mesh, 2, (3,))
+        elem_l = compat.lagrange_element(mesh, 1)
+        self.W = compat.dolfinx_space(mesh, compat.mixed_element([elem_u, elem_l]))
+        self.V_u, map_u = self.W.sub(0).collapse()
+        self.V_l, map_l = self.W.sub(1).collapse()
+        self.map_u, self.map_l = np.asarray(map_u), np.asarray(map_l)
+        self.X0 = fem.Function(self.V_u)
+        self.X0.interpolate(embedding)
+        self.X_shear = fem.Function(self.V_u)
+        self.X_shear.x.array[:] = self.X0.x.array
+        V_s = compat.lagrange_space(mesh, 2)
+        self.m0 = fem.Function(V_s)
+        self.m0.interpolate(coordinate)
+        # m0 at the nodes of V_u (its own dof layout), for the node-wise metrics
+        self.m0_nodes = np.asarray(coordinate(self.V_u.tabulate_dof_coordinates().T))
+        self.w = fem.Function(self.W)
+        sigma = float(membrane.sigma if initial_tension is None else initial_tension)
+        self.w.x.array[self.map_l] = sigma
+
+        const = lambda v: fem.Constant(mesh, PETSc.ScalarType(v))  # noqa: E731
+        self.params = hf.HelfrichParameters(
+            kappa=const(membrane.kappa), kappa_gauss=const(membrane.kappa_gauss),
+            c0=const(membrane.spontaneous_curvature), shear=const(fem_options.shear_modulus),
+            alpha=const(fem_options.penalty_alpha))
+        self.kappa = float(membrane.kappa)
+        self.collar = CollarLoad(mesh, self.m0, **collar)
+        self._build_forms(fem_options.quadrature_degree)
+        self._build_bcs()
+        self._build_ring()
+        opts = default_options(fem_options.newton_rtol, fem_options.newton_atol, fem_options.newton_max_it)
+        self.newton = NewtonSolver(self.residual_form, self.jacobian_form, self.w, self.bcs,
+                                   prefix=PETSC_PREFIX, options=opts)
+        self.bordered = BorderedNewton(self.newton, self.collar.pressure, self.load_form,
+                                       self._radius_constraint, ctol=1e-9 * max(1.0, self.ring_radius()),
+                                       fixed_dofs=self.fixed_dofs)
+        self.control = "pressure"
+        self.target_radius = self.ring_radius()
+        self.reference_area = assemble_scalar(self.scalar_forms["area"])
+        self.reference_ring_radius = self.ring_radius()
+        log.info("3D shell: %d cells, %d dofs", mesh.topology.index_map(2).size_global, self.num_dofs)
+
+    # ------------------------------------------------------------------ forms
+    def _build_forms(self, quadrature_degree: int):
+        mesh = self.mesh
+        md = {"quadrature_degree": quadrature_degree}
+        dx = ufl.Measure("dx", domain=mesh, metadata=md)
+        dS = ufl.Measure("dS", domain=mesh, metadata=md)
+        ds = ufl.Measure("ds", domain=mesh, subdomain_data=self.chart.facet_tags, metadata=md)
+        u, lam = ufl.split(self.w)
+        x = self.X0 + u
+        kin = hf.kinematics(x)
+        ref = hf.kinematics(self.X0)
+        p = self.params
+        nu = ufl.FacetNormal(mesh)
+        h_cell = ufl.CellDiameter(mesh) * ufl.sqrt(ref.area_density)
+        h_edge = 0.5 * (h_cell("+") + h_cell("-"))
+
+        energy = hf.surface_energy(kin, ref, lam, p, dx, shear_ref=hf.kinematics(self.X_shear))
+        energy += hf.interior_penalty_terms(hf.restricted(kin, "+"), hf.restricted(kin, "-"),
+                                            nu("+"), nu("-"), p, h_edge) * dS
+        held = [tag for tag, cond in self.edges.items() if cond.hold_normal]
+        if held:
+            energy += hf.rotation_condition_terms(kin, nu, ref.normal, p, h_cell) * ds(tuple(held))
+        collar_energy = self.collar.energy(x, ref, dx)
+        if collar_energy is not None:
+            energy += collar_energy
+        v = ufl.TestFunction(self.W)
+        v_u, _ = ufl.split(v)
+        residual = ufl.derivative(energy, self.w, v)
+        work = self.collar.virtual_work(kin, ref, v_u, dx)
+        if work is not None:
+            residual += work
+        unit = fem.Constant(mesh, PETSc.ScalarType(1.0))
+        # ∂F/∂P: the collar's residual at P = 1 (F is linear in P)
+        load = (ufl.derivative(self.collar.energy(x, ref, dx, unit), self.w, v)
+                if self.collar.direction == "radial" else self.collar.virtual_work(kin, ref, v_u, dx, unit))
+        self.energy = energy
+        self.residual_form = compat.form(residual)
+        self.jacobian_form = compat.form(ufl.derivative(residual, self.w, ufl.TrialFunction(self.W)))
+        self.load_form = compat.form(load)
+        self.scalar_forms = {
+            "bending": compat.form(hf.bending_energy(kin, p, dx)),
+            "area": compat.form(kin.area_density * dx),
+            "collar_area": compat.form(self.collar.density * ref.area_density * dx),
+        }
+        self.V_dg0 = compat.dg0_space(mesh)
+        q = ufl.TestFunction(self.V_dg0)
+        self._cell_H = compat.form(kin.mean_curvature * kin.area_density * q * dx)
+        self._cell_A = compat.form(kin.area_density * q * dx)
+
+    def _build_bcs(self):
+        fdim = self.mesh.topology.dim - 1
+        sub = self.W.sub(0)
+        zero = PETSc.ScalarType(0.0)
+        bcs, fixed = [], []
+        for tag, cond in self.edges.items():
+            if not cond.clamp:
+                continue
+            facets = compat.tag_indices(self.chart.facet_tags, tag)
+            for comp in range(3):
+                dofs = fem.locate_dofs_topological(sub.sub(comp), fdim, facets)
+                bcs.append(fem.dirichletbc(zero, dofs, sub.sub(comp)))
+                fixed.append(np.asarray(dofs))
+        self.bcs = bcs
+        self.fixed_dofs = np.concatenate(fixed) if fixed else np.zeros(0, np.int32)
+        # the top (INNER) edge's z-dofs this process owns: the axial force is their reaction
+        facets = compat.tag_indices(self.chart.facet_tags, charts.INNER)
+        dofs = np.asarray(fem.locate_dofs_topological(sub.sub(2), fdim, facets))
+        owned = self.W.dofmap.index_map.size_local * self.W.dofmap.index_map_bs
+        self._top_z = dofs[dofs < owned]
+
+    def _build_ring(self):
+        """The collar ring's P2 nodes this process owns (the ring is mesh edges tagged charts.RING)."""
+        facets = compat.tag_indices(self.chart.facet_tags, charts.RING)
+        nodes = np.asarray(fem.locate_dofs_topological(self.V_u, self.mesh.topology.dim - 1, facets))
+        self._ring_nodes = nodes[nodes < self.V_u.dofmap.index_map.size_local]
+        self._ring_count = self.comm.allreduce(len(self._ring_nodes))
+        self._constraint_gradient = fem.Function(self.W)
+        if self._ring_count == 0:
+            raise ValueError("the chart has no collar ring (facets tagged charts.RING)")
+
+    # ------------------------------------------------------------- quantities
+    @property
+    def num_dofs(self) -> int:
+        return self.W.dofmap.index_map.size_global * self.W.dofmap.index_map_bs
+
+    def positions(self) -> np.ndarray:
+        """Current P2 node positions X0 + u (local nodes, ghosts included), shape (N, 3)."""
+        return (self.X0.x.array + self.w.x.array[self.map_u]).reshape(-1, 3)
+
+    def _ring_points(self) -> np.ndarray:
+        return self.positions()[self._ring_nodes]
+
+    def ring_radius(self) -> float:
+        """Collar radius: mean distance from the axis of the collar ring's nodes (nm; all processes)."""
+        from mpi4py import MPI
+
+        p = self._ring_points()
+        return self.comm.allreduce(float(np.sum(np.hypot(p[:, 0], p[:, 1]))), op=MPI.SUM) / self._ring_count
+
+    def _radius_constraint(self):
+        """(c, g): c = ring radius − target, g = ∂c/∂w (a PETSc Vec; zero off the ring)."""
+        from mpi4py import MPI
+
+        p = self._ring_points()
+        r = np.hypot(p[:, 0], p[:, 1])
+        c = self.comm.allreduce(float(np.sum(r)), op=MPI.SUM) / self._ring_count - self.target_radius
+        g = self._constraint_gradient      # kept: the returned Vec wraps its array
+        g.x.array[:] = 0.0
+        for comp in (0, 1):
+            g.x.array[self.map_u[3 * self._ring_nodes + comp]] = p[:, comp] / r / self._ring_count
+        vec = compat.petsc_vec(g)
+        vec.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+        return c, vec
+
+    def ring_shape(self) -> dict:
+        """Ovality of the collar ring: max/min radius and Fourier amplitudes |c_n|/c_0, n = 1..6."""
+        p = np.concatenate(self.comm.allgather(self._ring_points()))
+        r = np.hypot(p[:, 0], p[:, 1])
+        amp = fourier_amplitudes(np.arctan2(p[:, 1], p[:, 0]), r)
+        out = {"ring_max_radius_nm": float(r.max()), "ring_min_radius_nm": float(r.min())}
+        out.update({f"mode{n}_amplitude": a for n, a in amp.items()})
+        return out
+
+    def pinch_radius(self, window: float) -> float:
+        """Smallest distance from the axis of the nodes within ``window`` (m0 units) of the collar (nm)."""
+        from mpi4py import MPI
+
+        m0 = self.m0_nodes
+        x = self.positions()
+        near = np.abs(m0 - float(self.collar.position.value)) <= window
+        local = float(np.min(np.hypot(x[near, 0], x[near, 1]))) if np.any(near) else math.inf
+        return self.comm.allreduce(local, op=MPI.MIN)
+
+    def axial_force(self) -> float:
+        """Axial force on the INNER edge (pN): Σ ∂Π/∂u_z over its z-dofs (all processes)."""
+        from mpi4py import MPI
+
+        b = fem_petsc.assemble_vector(self.residual_form)
+        b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+        local = float(np.sum(b.array[self._top_z]))
+        b.destroy()
+        return self.comm.allreduce(local, op=MPI.SUM)
+
+    def element_quality(self) -> dict:
+        """min and mean of q = 4√3 A/(a² + b² + c²) of the deformed straight triangles (all processes)."""
+        from mpi4py import MPI
+
+        n_cells = self.mesh.topology.index_map(2).size_local
+        corners = self.positions()[compat.cell_dofs(self.V_u)[:n_cells, :3]]
+        e = corners[:, [1, 2, 0]] - corners
+        area = 0.5 * np.linalg.norm(np.cross(e[:, 0], -e[:, 2]), axis=1)
+        quality = 4.0 * math.sqrt(3.0) * area / np.einsum("cij,cij->c", e, e)
+        q_min = self.comm.allreduce(float(quality.min()) if n_cells else 1.0, op=MPI.MIN)
+        q_sum = self.comm.allreduce(float(quality.sum()), op=MPI.SUM)
+        return {"min_element_quality": q_min,
+                "mean_element_quality": q_sum / self.comm.allreduce(n_cells, op=MPI.SUM)}
+
+    def record(self, window: float = 10.0) -> dict:
+        """Observables of the current state, units in the keys."""
+        area = assemble_scalar(self.scalar_forms["area"])
+        rec = {
+            "pressure_pN_per_nm2": float(self.collar.pressure.value),
+            "line_load_pN_per_nm": self.collar.line_load,
+            "collar_radius_nm": self.ring_radius(),
+            "pinch_radius_nm": self.pinch_radius(window),
+            "bending_energy_pNnm": assemble_scalar(self.scalar_forms["bending"]),
+            "axial_force_pN": self.axial_force(),
+            "area_error": (area - self.reference_area) / self.reference_area,
+            **self.ring_shape(),
+            **self.element_quality(),
+        }
+        rec["constriction_nm"] = self.reference_ring_radius - rec["pinch_radius_nm"]
+        return rec
+
+    # ----------------------------------------------------------- solving
+    def set_control(self, control: str):
+        if control not in ("pressure", "radius"):
+            raise ValueError(f"control must be 'pressure' or 'radius', got {control!r}")
+        self.control = control
+
+    def set_load(self, value: float):
+        """Pressure control: the collar pressure (pN/nm²); radius control: the collar radius (nm)."""
+        if self.control == "pressure":
+            self.collar.update(value)
+        else:
+            self.target_radius = value
+
+    def save(self):
+        return (self.w.x.array.copy(), self.X_shear.x.array.copy(), float(self.collar.pressure.value),
+                self.target_radius)
+
+    def restore(self, snapshot):
+        w, xs, pressure, target = snapshot
+        self.w.x.array[:] = w
+        self.X_shear.x.array[:] = xs
+        self.collar.update(pressure)
+        self.target_radius = target
+
+    def predict(self, t_new: float, history):
+        """The last converged state as the guess (the first Newton update is the tangent step)."""
+        self.restore(history[-1][1])
+        self.set_load(t_new)
+
+    def accept(self):
+        """The current state becomes the shear-stabilisation reference."""
+        self.X_shear.x.array[:] = self.X0.x.array + self.w.x.array[self.map_u]
+
+    def _solve_once(self) -> NewtonResult:
+        return self.newton.solve() if self.control == "pressure" else self.bordered.solve()
+
+    def solve_at(self, load: float) -> NewtonResult:
+        """Newton at ``load``, then the shear relaxation passes; a failed pass fails the step."""
+        self.set_load(load)
+        self.relax_iterations = 0
+        result = self._solve_once()
+        if not result.converged:
+            return result
+        self.accept()
+        for k in range(self.relax_passes):
+            again = self._solve_once()
+            if not again.converged:
+                failure = f"shear relaxation pass {k + 1}: {again.reason_name}"
+                log.info("%s", failure)
+                return dataclasses.replace(again, converged=False, failure=failure)
+            self.relax_iterations += again.iterations
+            self.accept()
+        return result
+
+    def residual_norm(self) -> float:
+        """‖F(w)‖ at the current state (Dirichlet rows included)."""
+        return self.newton.residual_norm()
+
+    # ---------------------------------------------------------------- output
+    def surface(self) -> Surface | None:
+        """The current surface on rank 0 (``None`` elsewhere; collective), as TubePulling3D.surface."""
+        return self._surface(self.positions())
+
+    def reference_surface(self) -> Surface | None:
+        return self._surface(self.X0.x.array.reshape(-1, 3))
+
+    def _surface(self, points: np.ndarray) -> Surface | None:
+        return shell_surface(self.V_u, self.V_l, self.V_dg0, points, self.w.x.array[self.map_l],
+                             self._cell_H, self._cell_A)
+
+
+def shell_surface(V_u, V_l, V_dg0, points: np.ndarray, lam_p1: np.ndarray, cell_H, cell_A) -> Surface | None:
+    """The P2 surface at ``points`` gathered on rank 0 (``None`` elsewhere; collective), with its fields.
+
+    Point field ``tension_pN_per_nm`` (λ ∈ P1, linear along each edge, so the
+    mid-edge nodes take the mean of the edge's vertices) and cell field
+    ``mean_curvature_per_nm`` = ∫_T H dA / ∫_T dA (the compiled cell forms
+    ``cell_H`` and ``cell_A`` on the DG0 space ``V_dg0``).
+    """
+    cells = compat.cell_dofs(V_u)
+    lam = np.empty(points.shape[0])
+    p1_cells = compat.cell_dofs(V_l)
+    lam[cells[:, :3]] = lam_p1[p1_cells]
+    for node, (a, b) in zip((3, 4, 5), ((1, 2), (0, 2), (0, 1))):
+        lam[cells[:, node]] = 0.5 * (lam_p1[p1_cells[:, a]] + lam_p1[p1_cells[:, b]])
+    cell_dof = compat.cell_dofs(V_dg0)[:, 0]
+    h_vec, a_vec = (fem_petsc.assemble_vector(f) for f in (cell_H, cell_A))
+    for vec in (h_vec, a_vec):   # cell integrals: nothing to add across processes
+        vec.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
+    with h_vec.localForm() as h_local, a_vec.localForm() as a_local:
+        mean_h = h_local.array[cell_dof] / a_local.array[cell_dof]
+    h_vec.destroy()
+    a_vec.destroy()
+    return gather_p2_surface(V_u, points, {"tension_pN_per_nm": lam}, {"mean_curvature_per_nm": mean_h})

@@ -1,0 +1,288 @@
+"""Driver of the 3D neck-constriction study (issue #7): a collar squeezes a tube in 3D.
+
+``run(cfg, run)`` builds the case on the generic shell model
+(:class:`solvers.shell3d.ShellModel`), solves the unpinched state at zero
+load (with its shear relaxation: the start is the discrete equilibrium),
+then follows the collar radius down to ``control.radius_min`` (radius
+control, bordered Newton; or the pressure up to ``control.pressure_max``),
+and, unless ``study.compare_axisym = false``, traces the axisymmetric curve of
+the *same* problem (:func:`solvers.axisym_neck.trace_constriction`).
+
+The tube (model.md §2, case 2; the study's Fig. S4 geometry): cylinder R, L,
+both ends clamped (u = 0: fixed height and radius, normal held radial), area
+incompressible (λ free, starting at σ). The axisymmetric twin is the tube
+with ``tension = "area"`` and the collar as a band in the area coordinate
+(2πR × the 3D band in reference arc length: the same material band).
+
+Outputs: ``series_3d.csv`` (one row per converged step: line load, collar and
+pinch radius, constriction, ovality, energies, axial force, area error,
+element quality, Newton iterations, step size, and the axisymmetric line load
+at the same collar radius with the relative difference), ``series_axisym.csv``,
+``fields/neck3d.xdmf`` + ``.h5`` (time = constriction, nm), ``summary.json``,
+figures.
+"""
+from __future__ import annotations
+
+import json
+import logging
+import math
+import time
+from pathlib import Path
+
+logger = logging.getLogger(__name__)
+
+__all__ = ["run", "plot", "movie", "build_model", "axisym_setup"]
+
+SERIES_NAME = "neck3d"
+NECK_WINDOW = 10.0     # nm of reference arc length around the collar where the pinch radius is sought
+
+
+class StudyFailed(RuntimeError):
+    """The 3D continuation ended before its target; the message says where and why."""
+
+
+def _size_function(cfg):
+    """3D element size h(s) (nm): collar_mesh_size within collar_refine_width of the collar, growing
+    by size_growth per nm beyond, up to mesh_size."""
+    import numpy as np
+
+    f, c = cfg.fem, cfg.collar
+
+    def size(s):
+        d = np.maximum(np.abs(np.asarray(s) - c.position) - f.collar_refine_width, 0.0)
+        return np.minimum(f.mesh_size, f.collar_mesh_size + f.size_growth * d)
+    return size
+
+
+def build_model(cfg, comm=None):
+    """The 3D shell of the config's case (the tube), at its unpinched reference (not yet solved)."""
+    from geometry import charts, surfaces
+    from solvers import shell3d
+
+    g, c = cfg.geometry, cfg.collar
+    profile = surfaces.RevolvedProfile.cylinder(g.radius, g.tube_length)
+    kwargs = {} if comm is None else {"comm": comm}
+    chart = charts.ring_annulus_chart(1.0, profile.outer_chart_radius, profile.chart_size(_size_function(cfg)),
+                                      rings=[float(profile.chart_radius(c.position))], **kwargs)
+    edges = {charts.INNER: shell3d.EdgeCondition(), charts.OUTER: shell3d.EdgeCondition()}
+    collar = dict(position=c.position, width=c.height, edge_width=c.edge_width, direction=c.direction,
+                  nominal_height=c.height)
+    return shell3d.ShellModel(chart, profile.embedding(), profile.coordinate(), cfg.membrane, cfg.fem,
+                              edges, collar, comm=comm)
+
+
+def axisym_setup(cfg):
+    """The axisymmetric problem identical to the 3D one: area fixed, the collar band in the area
+    coordinate (2πR × the 3D band in reference arc length)."""
+    from solvers.axisym_neck import Collar, NeckSetup
+
+    g, c, m = cfg.geometry, cfg.collar, cfg.membrane
+    circumference = 2.0 * math.pi * g.radius
+    collar = Collar(height=circumference * c.height, position=circumference * c.position, measure="area",
+                    edge_width=circumference * c.edge_width, direction=c.direction, side="centred")
+    return NeckSetup(case="tube", kappa=m.kappa, sigma=m.sigma, radius=g.radius, length=g.tube_length,
+                     tension="area", collar=collar, spontaneous_curvature=m.spontaneous_curvature,
+                     kappa_gauss=m.kappa_gauss)
+
+
+def _trace_axisym(cfg, run) -> tuple[list, str]:
+    """(rows, stop reason) of the axisymmetric curve; a curve that stops early keeps its points."""
+    from solvers.axisym_neck import NeckSolveError, trace_constriction
+
+    k = cfg.control
+    radius_min = k.radius_min if k.mode == "radius" else 0.1 * cfg.geometry.radius
+    start = time.perf_counter()
+    try:
+        curve = trace_constriction(axisym_setup(cfg), radius_min, points=60, tol=k.axisym_tol)
+    except NeckSolveError as exc:
+        run.log.warning("axisymmetric curve: %s", exc)
+        return [], str(exc)
+    r0 = curve.reference.collar_radius
+    rows = [{"point": i, "collar_radius_nm": s.collar_radius, "constriction_nm": r0 - s.neck_radius,
+             "pinch_radius_nm": s.neck_radius, "line_load_pN_per_nm": s.line_load,
+             "pressure_pN_per_nm2": s.pressure, "bending_energy_pNnm": s.bending_energy,
+             "axial_force_pN": s.axial_force, "edge_tension_pN_per_nm": s.edge_tension}
+            for i, s in enumerate(curve.states)]
+    run.log.info("axisymmetric curve: %d points in %.1f s, to collar radius %.3f nm", len(rows),
+                 time.perf_counter() - start, rows[-1]["collar_radius_nm"])
+    return rows, curve.stop
+
+
+def _axisym_load_at(rows, radius: float) -> float:
+    """The axisymmetric line load at collar radius ``radius`` (linear in the curve's points), or nan."""
+    import numpy as np
+
+    if len(rows) < 2:
+        return math.nan
+    r = np.array([row["collar_radius_nm"] for row in rows])
+    load = np.array([row["line_load_pN_per_nm"] for row in rows])
+    if not (r.min() <= radius <= r.max()) or np.any(np.diff(r) >= 0):
+        return math.nan
+    return float(np.interp(radius, r[::-1], load[::-1]))
+
+
+def run(cfg, run) -> dict:
+    """The 3D curve (and its axisymmetric twin); summary and figures from what was written."""
+    from constrict.fields import SurfaceSeries
+    from solvers.continuation import ContinuationError, StepRules, natural_parameter
+
+    m, k = cfg.membrane, cfg.control
+    run.log.info("3D neck (%s): κ = %g pN·nm, σ = %g pN/nm, collar %g nm %s, %s control",
+                 cfg.study.case, m.kappa, m.sigma, cfg.collar.height, cfg.collar.direction, k.mode)
+    axisym_rows, axisym_stop = (_trace_axisym(cfg, run) if cfg.study.compare_axisym else ([], "not run"))
+    if run.is_root and axisym_rows:
+        series = run.series("axisym")
+        for row in axisym_rows:
+            series.append(row)
+        series.close()
+
+    start = time.perf_counter()
+    model = build_model(cfg)
+    built = time.perf_counter() - start
+    run.log.info("3D shell: %d dofs, built in %.1f s (JIT included)", model.num_dofs, built)
+    first = model.solve_at(0.0)
+    if not first.converged:
+        raise StudyFailed(f"the unpinched tube did not converge: {first.reason_name}")
+    r0 = model.ring_radius()
+    run.log.info("unpinched state: collar radius %.6f nm (reference %.6f nm), |F| = %.2e pN",
+                 r0, model.reference_ring_radius, model.residual_norm())
+    model.reference_ring_radius = r0
+    fields = run.fields_dir() if cfg.output.fields else None
+    writer = SurfaceSeries(fields, SERIES_NAME, cfg.output.format, model.reference_surface()) \
+        if fields is not None else None
+    if writer is not None and not run.is_root:
+        writer = None
+    series = run.series("3d")
+
+    def record(step: int, load: float, iterations: int, step_size: float) -> dict:
+        rec = model.record(NECK_WINDOW)
+        axi = _axisym_load_at(axisym_rows, rec["collar_radius_nm"])
+        rec.update(step=step, newton_iterations=iterations, relax_iterations=model.relax_iterations,
+                   step_size=step_size, control_value=load, axisym_line_load_pN_per_nm=axi,
+                   line_load_rel_diff=(rec["line_load_pN_per_nm"] / axi - 1.0) if axi and math.isfinite(axi)
+                   else math.nan)
+        return rec
+
+    def write_fields(time_value: float):
+        surface = model.surface()   # collective
+        if writer is not None:
+            writer.write(time_value, surface)
+
+    rows = [record(0, 0.0, first.iterations, 0.0)]
+    series.append(rows[0])
+    write_fields(0.0)
+    model.set_control(k.mode)
+    stop_value = k.radius_min if k.mode == "radius" else k.pressure_max
+    start_value = r0 if k.mode == "radius" else 0.0
+    rules = StepRules(k.initial_step, k.min_step, k.max_step, max_failures=k.max_failures)
+    error = None
+    curve_start = time.perf_counter()
+    try:
+        with run.progress(abs(stop_value - start_value), "3d") as bar:
+            for step in natural_parameter(model, start_value, stop_value, rules):
+                rec = record(step.index, step.load, step.iterations, step.step_size)
+                rows.append(rec)
+                series.append(rec)
+                if run.want_fields(step.index, last=False):
+                    write_fields(rec["constriction_nm"])
+                bar.update_to(abs(step.load - start_value))
+                run.log.info("step %d: collar radius %.4f nm, line load %.5g pN/nm (axisym %.5g), pinch %.4f nm, "
+                             "mode-2 amplitude %.2e, min quality %.3f, Newton %d + %d",
+                             step.index, rec["collar_radius_nm"], rec["line_load_pN_per_nm"],
+                             rec["axisym_line_load_pN_per_nm"], rec["pinch_radius_nm"], rec["mode2_amplitude"],
+                             rec["min_element_quality"], step.iterations, model.relax_iterations)
+    except ContinuationError as exc:
+        error = exc
+    finally:
+        series.close()
+    if rows[-1]["step"] and not run.want_fields(rows[-1]["step"], last=False) and cfg.output.fields:
+        write_fields(rows[-1]["constriction_nm"])
+    if writer is not None:
+        writer.close()
+    elapsed = time.perf_counter() - curve_start
+    last = rows[-1]
+    summary = {"case": cfg.study.case, "dofs": model.num_dofs, "build_time_s": built, "curve_time_s": elapsed,
+               "steps": len(rows) - 1, "final_collar_radius_nm": last["collar_radius_nm"],
+               "final_line_load_pN_per_nm": last["line_load_pN_per_nm"],
+               "final_pinch_radius_nm": last["pinch_radius_nm"],
+               "max_mode_amplitude": max(max(r[f"mode{n}_amplitude"] for n in range(1, 7)) for r in rows),
+               "axisym_points": len(axisym_rows), "axisym_stop": axisym_stop,
+               "stopped": str(error) if error else ""}
+    if run.is_root:
+        (run.path / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+        if cfg.output.figures:
+            plot(run.path, cfg)
+    if error is not None:
+        raise StudyFailed(f"3d: continuation stopped after {len(rows) - 1} converged steps at collar radius "
+                          f"{last['collar_radius_nm']:.4g} nm: {error}") from error
+    run.log.info("3d: %d steps in %.1f s, final collar radius %.4g nm, line load %.4g pN/nm", len(rows) - 1,
+                 elapsed, last["collar_radius_nm"], last["line_load_pN_per_nm"])
+    if cfg.output.movie and fields is not None and run.is_root:
+        from constrict.render import render_in_subprocess
+
+        ok, message = render_in_subprocess(run.path)
+        (run.log.info if ok else run.log.warning)("3d pictures and movie: %s", message)
+    return summary
+
+
+def movie(run_dir: Path, cfg) -> list:
+    """3D pictures, the movie and the neck cross-sections of the run's field series (``constrict movie``)."""
+    from constrict.render import render_run
+
+    return render_run(run_dir, time_label="constriction (nm)", names=[SERIES_NAME],
+                      sections={SERIES_NAME: cfg.collar.position}, title=cfg.study.title)
+
+
+def plot(run_dir: Path, cfg, figures: bool = True) -> dict:
+    """Line load, stiffness, bending energy and ovality against constriction, 3D and axisymmetric."""
+    import numpy as np
+
+    from constrict.plotting import existing, read_csv
+
+    run_dir = Path(run_dir)
+    path3 = run_dir / "series_3d.csv"
+    if not path3.exists():
+        return {}
+    s3 = read_csv(path3)
+    sa = read_csv(run_dir / "series_axisym.csv") if (run_dir / "series_axisym.csv").exists() else None
+    out = {"steps": int(len(s3["step"]) - 1)}
+    if not figures:
+        return out
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig_dir = run_dir / "figures"
+    fig_dir.mkdir(exist_ok=True)
+    fig, axes = plt.subplots(2, 2, figsize=(10, 7.5))
+    (a_load, a_stiff), (a_energy, a_oval) = axes
+
+    def stiffness(c, load):
+        return np.gradient(load, c) if len(c) > 2 else np.full_like(c, np.nan)
+
+    c3 = s3["constriction_nm"]
+    a_load.plot(c3, s3["line_load_pN_per_nm"], "o-", ms=3, label="3D")
+    a_stiff.plot(c3, stiffness(c3, s3["line_load_pN_per_nm"]), "o-", ms=3, label="3D")
+    a_energy.plot(c3, s3["bending_energy_pNnm"], "o-", ms=3, label="3D")
+    if sa is not None:
+        ca = sa["constriction_nm"]
+        a_load.plot(ca, sa["line_load_pN_per_nm"], "k--", label="axisymmetric")
+        a_stiff.plot(ca, stiffness(ca, sa["line_load_pN_per_nm"]), "k--", label="axisymmetric")
+        a_energy.plot(ca, sa["bending_energy_pNnm"], "k--", label="axisymmetric")
+    for n in range(1, 7):
+        a_oval.semilogy(c3, np.maximum(s3[f"mode{n}_amplitude"], 1e-17), label=f"n = {n}")
+    a_load.set_ylabel("line load P·h (pN/nm)")
+    a_stiff.set_ylabel("stiffness d(line load)/d(constriction) (pN/nm²)")
+    a_energy.set_ylabel("bending energy (pN·nm)")
+    a_oval.set_ylabel("collar ring: |c_n|/c_0")
+    for ax in axes.flat:
+        ax.set_xlabel("constriction (nm)")
+        ax.legend(fontsize=8)
+        ax.grid(alpha=0.3)
+    fig.suptitle(cfg.study.title, fontsize=10)
+    fig.tight_layout()
+    target = fig_dir / "neck3d_curves.png"
+    fig.savefig(target, dpi=120)
+    plt.close(fig)
+    out["figures"] = [str(p) for p in existing([target])]
+    return out
