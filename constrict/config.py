@@ -640,8 +640,17 @@ class Neck3dFemSection:
                                doc="growth of the element size per nm of arc length beyond that band")
     penalty_alpha: float = param(8.0, type=float, gt=0.0, le=1e3, doc="C0 interior-penalty α")
     shear_modulus: float = param(1.0, type=float, units="pN/nm", ge=0.0, le=TENSION_MAX,
-                                 doc="shear stabilisation modulus μ (updated reference: the last converged state)")
-    relax_passes: int = param(2, type=int, ge=0, le=50, doc="re-solves per step with the shear reference moved to the state")
+                                 doc="μ0 of the shear stabilisation (updated reference: the last converged state)")
+    shear_projection: str = param("tangential", type=str, choices=("tangential", "none"),
+                                  doc='"tangential": the stabilisation acts on tangential motions only (no normal '
+                                      'bias; non-symmetric tangent); "none": the full shear energy')
+    shear_curvature_factor: float = param(1.0, type=float, ge=0.0, le=1e3,
+                                          doc="c in μ = μ0 + c α κ |b|² (|b|² = κ1² + κ2² of the shear reference)")
+    relax_passes: int = param(3, type=int, ge=0, le=100,
+                              doc="re-solves per step with the shear reference moved to the state (removes the bias)")
+    relax_rtol: float = param(1e-7, type=float, gt=0.0, le=1e-2,
+                              doc="fewer passes when the response (pressure or collar radius) changed less than this "
+                                  "(relative) in the last one")
     quadrature_degree: int = param(6, type=int, ge=2, le=12, doc="quadrature degree of every form")
     newton_rtol: float = param(1e-10, type=float, gt=0.0, le=1e-2, doc="Newton relative residual tolerance")
     newton_atol: float = param(1e-6, type=float, units="pN", gt=0.0, le=1e-1, doc="Newton absolute residual tolerance")

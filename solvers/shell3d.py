@@ -32,9 +32,15 @@ edge): a material band, the 3D twin of the axisymmetric collar of measure
 "arclength"/"area" (with J = 1 the two are the same band). The line load is
 P·h, h the band's height (for an area band its area / 2πR).
 
-Shear stabilisation and its relaxation: as :mod:`solvers.pulling3d` (Sauer et
-al. 2017, updated reference, ``relax_passes`` re-solves per step with the
-reference moved to the converged state).
+Shear stabilisation and its relaxation (Sauer et al. 2017, updated reference,
+as :mod:`solvers.pulling3d`): μ = μ0 + c α κ |b|² grows with the curvature of
+the shear reference, because the C0 penalty terms make the tangent
+indefinite in tangential motions for μ below about ακ/R² on a tube of radius
+R (measured here: μ = 1 pN/nm on the R = 20 nm tube, where ακ/R² = 3.2 pN/nm,
+stalled Newton at r_c ≈ 17.9 nm); each step is re-solved with the reference
+moved to the converged state until the response stops changing
+(:meth:`ShellModel.solve_at`), so no stabilisation force remains in a
+recorded state.
 """
 from __future__ import annotations
 
@@ -162,6 +168,10 @@ class ShellModel:
         self.mesh = mesh = chart.mesh
         self.edges = dict(edges)
         self.relax_passes = int(fem_options.relax_passes)
+        self.relax_rtol = float(fem_options.relax_rtol)
+        self.shear_curvature_factor = fem.Constant(mesh, PETSc.ScalarType(fem_options.shear_curvature_factor))
+        self.relax_change = 0.0
+        self.tangential_shear = fem_options.shear_projection == "tangential"
         self.relax_iterations = 0
         self._relax_failure = ""
         elem_u = compat.lagrange_element(mesh, 2, (3,))
@@ -221,7 +231,20 @@ class ShellModel:
         h_cell = ufl.CellDiameter(mesh) * ufl.sqrt(ref.area_density)
         h_edge = 0.5 * (h_cell("+") + h_cell("-"))
 
-        energy = hf.surface_energy(kin, ref, lam, p, dx, shear_ref=hf.kinematics(self.X_shear))
+        # shear stabilisation μ = μ0 + c α κ |b|² of the shear reference (|b|² = κ1² + κ2²): the C0
+        # penalty terms make the tangent indefinite in tangential motions for μ below ~ακ/R² on a
+        # tube of radius R (solvers/pulling3d.py); a neck narrows R tenfold, so μ follows the curvature
+        shear_ref = hf.kinematics(self.X_shear)
+        mixed = ufl.inv(shear_ref.metric) * shear_ref.curvature
+        curvature2 = ufl.tr(mixed * mixed)
+        stab = hf.HelfrichParameters(kappa=p.kappa, kappa_gauss=p.kappa_gauss, c0=p.c0,
+                                     shear=p.shear + self.shear_curvature_factor * p.alpha * p.kappa * curvature2,
+                                     alpha=p.alpha)
+        energy = (hf.helfrich_density(kin, p) * kin.area_density
+                  + lam * (kin.area_density - ref.area_density)) * dx
+        shear_energy = hf.shear_density(kin, shear_ref, stab) * shear_ref.area_density * dx
+        if not self.tangential_shear:
+            energy += shear_energy
         energy += hf.interior_penalty_terms(hf.restricted(kin, "+"), hf.restricted(kin, "-"),
                                             nu("+"), nu("-"), p, h_edge) * dS
         held = [tag for tag, cond in self.edges.items() if cond.hold_normal]
@@ -233,6 +256,13 @@ class ShellModel:
         v = ufl.TestFunction(self.W)
         v_u, _ = ufl.split(v)
         residual = ufl.derivative(energy, self.w, v)
+        if self.tangential_shear:
+            # the stabilisation's virtual work on the tangential part of the test function only
+            # (Sauer et al. 2017's projected stabilisation): it cannot push the shape normally
+            n = kin.normal
+            v_t = v_u - ufl.dot(v_u, n) * n
+            projected = ufl.as_vector([v_t[0], v_t[1], v_t[2], v[3]])
+            residual += ufl.replace(ufl.derivative(shear_energy, self.w, v), {v: projected})
         work = self.collar.virtual_work(kin, ref, v_u, dx)
         if work is not None:
             residual += work
@@ -408,6 +438,16 @@ class ShellModel:
         self.restore(history[-1][1])
         self.set_load(t_new)
 
+    def shear_force_norm(self) -> float:
+        """‖F‖ once the shear reference is moved to the current state: the stabilisation force the
+        state still carries (tangential; a nonzero value with a converged response is the mesh's
+        tangential creep, which does no work on the physics). Leaves the state unchanged."""
+        saved = self.X_shear.x.array.copy()
+        self.accept()
+        norm = self.residual_norm()
+        self.X_shear.x.array[:] = saved
+        return norm
+
     def accept(self):
         """The current state becomes the shear-stabilisation reference."""
         self.X_shear.x.array[:] = self.X0.x.array + self.w.x.array[self.map_u]
@@ -415,22 +455,46 @@ class ShellModel:
     def _solve_once(self) -> NewtonResult:
         return self.newton.solve() if self.control == "pressure" else self.bordered.solve()
 
+    def _response(self) -> float:
+        """The quantity the control does not fix: the pressure (radius control) or the collar radius."""
+        return float(self.collar.pressure.value) if self.control == "radius" else self.ring_radius()
+
     def solve_at(self, load: float) -> NewtonResult:
-        """Newton at ``load``, then the shear relaxation passes; a failed pass fails the step."""
+        """Newton at ``load``, then ``relax_passes`` shear relaxation passes; a failed pass fails the step.
+
+        Each pass moves the shear reference to the converged state and solves
+        again, so the stabilisation's force on every mode with a physical
+        stiffness k decays as (μ/(μ + k))^passes. What does not decay is the
+        creep along the tangential motions the physics does not resist (area-
+        preserving flows of the fluid: a pass moves the nodes, not the shape);
+        the response (pressure under radius control, collar radius under
+        pressure control) then changes by a small amount per pass, recorded as
+        ``relax_change`` (relative) for the step: an error indicator of the
+        stabilisation. Passes stop early once that change is below ``relax_rtol``.
+        """
         self.set_load(load)
         self.relax_iterations = 0
+        self.relax_change = 0.0
+        self.accept()            # the shear of this step is measured from the last converged state
         result = self._solve_once()
         if not result.converged:
             return result
-        self.accept()
+        previous = self._response()
         for k in range(self.relax_passes):
+            self.accept()
             again = self._solve_once()
             if not again.converged:
                 failure = f"shear relaxation pass {k + 1}: {again.reason_name}"
                 log.info("%s", failure)
                 return dataclasses.replace(again, converged=False, failure=failure)
             self.relax_iterations += again.iterations
-            self.accept()
+            current = self._response()
+            self.relax_change = abs(current - previous) / max(abs(current), 1.0)
+            log.debug("relaxation pass %d: response %.9g, change %.2e", k + 1, current, self.relax_change)
+            previous = current
+            if self.relax_change <= self.relax_rtol:
+                break
+        # converged with the shear reference of its last pass (kept: the residual is the solver's)
         return result
 
     def residual_norm(self) -> float:

@@ -148,16 +148,18 @@ def run(cfg, run) -> dict:
                  r0, model.reference_ring_radius, model.residual_norm())
     model.reference_ring_radius = r0
     fields = run.fields_dir() if cfg.output.fields else None
-    writer = SurfaceSeries(fields, SERIES_NAME, cfg.output.format, model.reference_surface()) \
-        if fields is not None else None
-    if writer is not None and not run.is_root:
-        writer = None
+    writer = None
+    if fields is not None:
+        reference = model.reference_surface()          # collective: gathered on rank 0
+        if run.is_root:
+            writer = SurfaceSeries(fields, SERIES_NAME, cfg.output.format, reference)
     series = run.series("3d")
 
     def record(step: int, load: float, iterations: int, step_size: float) -> dict:
         rec = model.record(NECK_WINDOW)
         axi = _axisym_load_at(axisym_rows, rec["collar_radius_nm"])
         rec.update(step=step, newton_iterations=iterations, relax_iterations=model.relax_iterations,
+                   relax_change=model.relax_change, shear_force_norm_pN=model.shear_force_norm(),
                    step_size=step_size, control_value=load, axisym_line_load_pN_per_nm=axi,
                    line_load_rel_diff=(rec["line_load_pN_per_nm"] / axi - 1.0) if axi and math.isfinite(axi)
                    else math.nan)
