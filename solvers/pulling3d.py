@@ -51,6 +51,7 @@ from petsc4py import PETSc
 from constrict import compat
 from constrict.fields import Surface
 from geometry import charts, surfaces
+from solvers import shell3d
 from solvers.continuation import ContinuationError, StepRules, natural_parameter
 from solvers.newton import NewtonResult, NewtonSolver, assemble_scalar, default_options
 from weakforms import helfrich as hf
@@ -140,18 +141,14 @@ class TubePulling3D:
     # ------------------------------------------------------------------ forms
     def _build_forms(self, quadrature_degree: int):
         mesh = self.mesh
-        md = {"quadrature_degree": quadrature_degree}
-        dx = ufl.Measure("dx", domain=mesh, metadata=md)
-        dS = ufl.Measure("dS", domain=mesh, metadata=md)
-        ds = ufl.Measure("ds", domain=mesh, subdomain_data=self.chart.facet_tags, metadata=md)
+        dx, dS, ds = shell3d.chart_measures(self.chart, quadrature_degree)
         u, lam = ufl.split(self.w)
         x = self.X0 + u
         kin = hf.kinematics(x)
         ref = hf.kinematics(self.X0)
         p = self.params
         nu = ufl.FacetNormal(mesh)
-        h_cell = ufl.CellDiameter(mesh) * ufl.sqrt(ref.area_density)  # reference size (nm)
-        h_edge = 0.5 * (h_cell("+") + h_cell("-"))
+        h_cell, h_edge = shell3d.element_sizes(mesh, ref)   # reference size (nm)
         e_z = ufl.as_vector([0.0, 0.0, 1.0])
 
         bulk = hf.surface_energy(kin, ref, lam, p, dx, shear_ref=hf.kinematics(self.X_shear))
@@ -244,24 +241,9 @@ class TubePulling3D:
         }
 
     def element_quality(self) -> dict:
-        """Shape quality of the deformed elements, over all processes.
-
-        q = 4√3 A / (a² + b² + c²) of the straight triangle through each cell's
-        three vertices on the current surface (1: equilateral, → 0: degenerate);
-        returns its minimum and mean over the cells.
-        """
-        from mpi4py import MPI
-
-        n_cells = self.mesh.topology.index_map(2).size_local
-        x = (self.X0.x.array + self.w.x.array[self.map_u]).reshape(-1, 3)
-        corners = x[compat.cell_dofs(self.V_u)[:n_cells, :3]]          # (cells, 3 vertices, 3)
-        e = corners[:, [1, 2, 0]] - corners                             # the three edges
-        area = 0.5 * np.linalg.norm(np.cross(e[:, 0], -e[:, 2]), axis=1)
-        quality = 4.0 * math.sqrt(3.0) * area / np.einsum("cij,cij->c", e, e)
-        q_min = self.comm.allreduce(float(quality.min()) if n_cells else 1.0, op=MPI.MIN)
-        q_sum = self.comm.allreduce(float(quality.sum()), op=MPI.SUM)
-        count = self.comm.allreduce(n_cells, op=MPI.SUM)
-        return {"min_element_quality": q_min, "mean_element_quality": q_sum / count}
+        """Shape quality of the deformed elements (:func:`solvers.shell3d.element_quality`)."""
+        return shell3d.element_quality((self.X0.x.array + self.w.x.array[self.map_u]).reshape(-1, 3),
+                                       self.V_u, self.comm)
 
     def total_energy(self) -> float:
         """Π at the current state (pN·nm), including the load potential."""
@@ -415,7 +397,5 @@ class TubePulling3D:
         return self._surface(self.X0.x.array.reshape(-1, 3))
 
     def _surface(self, points: np.ndarray) -> Surface | None:
-        from solvers.shell3d import shell_surface
-
-        return shell_surface(self.V_u, self.V_l, self.V_dg0, points, self.w.x.array[self.map_l],
+        return shell3d.shell_surface(self.V_u, self.V_l, self.V_dg0, points, self.w.x.array[self.map_l],
                              self._cell_H, self._cell_A)

@@ -124,6 +124,39 @@ class CollarLoad:
         return P * self.density * ufl.dot(kin.normal, v) * ref.area_density * dx
 
 
+def chart_measures(chart, quadrature_degree: int):
+    """dx, dS, ds (ds with the chart's edge tags) at one quadrature degree (model.md §5: always set it)."""
+    md = {"quadrature_degree": quadrature_degree}
+    mesh = chart.mesh
+    return (ufl.Measure("dx", domain=mesh, metadata=md), ufl.Measure("dS", domain=mesh, metadata=md),
+            ufl.Measure("ds", domain=mesh, subdomain_data=chart.facet_tags, metadata=md))
+
+
+def element_sizes(mesh, ref):
+    """Reference element size in nm, h = chart diameter × √(dA0/dξ), and its mean over an edge."""
+    h_cell = ufl.CellDiameter(mesh) * ufl.sqrt(ref.area_density)
+    return h_cell, 0.5 * (h_cell("+") + h_cell("-"))
+
+
+def element_quality(positions: np.ndarray, V_u, comm) -> dict:
+    """Shape quality of the deformed elements, over all processes.
+
+    q = 4√3 A / (a² + b² + c²) of the straight triangle through each cell's
+    three vertices at ``positions`` (P2 nodes of ``V_u``; 1: equilateral,
+    → 0: degenerate); returns its minimum and mean over the cells.
+    """
+    from mpi4py import MPI
+
+    n_cells = V_u.mesh.topology.index_map(2).size_local
+    corners = positions[compat.cell_dofs(V_u)[:n_cells, :3]]          # (cells, 3 vertices, 3)
+    e = corners[:, [1, 2, 0]] - corners                                 # the three edges
+    area = 0.5 * np.linalg.norm(np.cross(e[:, 0], -e[:, 2]), axis=1)
+    quality = 4.0 * math.sqrt(3.0) * area / np.einsum("cij,cij->c", e, e)
+    q_min = comm.allreduce(float(quality.min()) if n_cells else 1.0, op=MPI.MIN)
+    q_sum = comm.allreduce(float(quality.sum()), op=MPI.SUM)
+    return {"min_element_quality": q_min, "mean_element_quality": q_sum / comm.allreduce(n_cells, op=MPI.SUM)}
+
+
 def fourier_amplitudes(theta: np.ndarray, radius: np.ndarray, modes=range(1, 7)) -> dict:
     """Amplitudes |c_n|/c_0 of r(θ) = c_0 + Σ c_n e^{inθ} on a closed ring of points.
 
@@ -218,18 +251,14 @@ class ShellModel:
     # ------------------------------------------------------------------ forms
     def _build_forms(self, quadrature_degree: int):
         mesh = self.mesh
-        md = {"quadrature_degree": quadrature_degree}
-        dx = ufl.Measure("dx", domain=mesh, metadata=md)
-        dS = ufl.Measure("dS", domain=mesh, metadata=md)
-        ds = ufl.Measure("ds", domain=mesh, subdomain_data=self.chart.facet_tags, metadata=md)
+        dx, dS, ds = chart_measures(self.chart, quadrature_degree)
         u, lam = ufl.split(self.w)
         x = self.X0 + u
         kin = hf.kinematics(x)
         ref = hf.kinematics(self.X0)
         p = self.params
         nu = ufl.FacetNormal(mesh)
-        h_cell = ufl.CellDiameter(mesh) * ufl.sqrt(ref.area_density)
-        h_edge = 0.5 * (h_cell("+") + h_cell("-"))
+        h_cell, h_edge = element_sizes(mesh, ref)
 
         # shear stabilisation μ = μ0 + c α κ |b|² of the shear reference (|b|² = κ1² + κ2²): the C0
         # penalty terms make the tangent indefinite in tangential motions for μ below ~ακ/R² on a
@@ -379,18 +408,8 @@ class ShellModel:
         return self.comm.allreduce(local, op=MPI.SUM)
 
     def element_quality(self) -> dict:
-        """min and mean of q = 4√3 A/(a² + b² + c²) of the deformed straight triangles (all processes)."""
-        from mpi4py import MPI
-
-        n_cells = self.mesh.topology.index_map(2).size_local
-        corners = self.positions()[compat.cell_dofs(self.V_u)[:n_cells, :3]]
-        e = corners[:, [1, 2, 0]] - corners
-        area = 0.5 * np.linalg.norm(np.cross(e[:, 0], -e[:, 2]), axis=1)
-        quality = 4.0 * math.sqrt(3.0) * area / np.einsum("cij,cij->c", e, e)
-        q_min = self.comm.allreduce(float(quality.min()) if n_cells else 1.0, op=MPI.MIN)
-        q_sum = self.comm.allreduce(float(quality.sum()), op=MPI.SUM)
-        return {"min_element_quality": q_min,
-                "mean_element_quality": q_sum / self.comm.allreduce(n_cells, op=MPI.SUM)}
+        """Shape quality of the deformed elements (:func:`element_quality`)."""
+        return element_quality(self.positions(), self.V_u, self.comm)
 
     def record(self, window: float = 10.0) -> dict:
         """Observables of the current state, units in the keys."""
