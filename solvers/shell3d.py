@@ -24,23 +24,27 @@ Total potential (radial collar, density per reference area; model.md §3):
     Π(u, λ) = ∫ [W J + λ(J − 1) + W_s] dA0 + Π_IP + Π_edges + P ∫ φ(m0) r(X) dA0,
 
 with r(X) = √(X² + Y²): its variation P∫ φ e_r·δu dA0 is the radial collar
-force −Pφ e_r per reference area (the study's code, conservative, so the
-tangent stays symmetric). The normal collar (force −Pφ n, a follower load)
-enters the residual only. φ is the band of :mod:`weakforms.collar` in a
-reference coordinate m0 along the meridian (arc length or area from the first
-edge): a material band, the 3D twin of the axisymmetric collar of measure
-"arclength"/"area" (with J = 1 the two are the same band). The line load is
-P·h, h the band's height (for an area band its area / 2πR).
+force −Pφ e_r per reference area (the study's code; conservative). The
+normal collar (force −Pφ n, a follower load) enters the residual only. φ is
+the band of :mod:`weakforms.collar` in a reference coordinate m0 along the
+meridian (arc length or area from the first edge): a material band, the 3D
+twin of the axisymmetric collar of measure "area" (with J = 1 the material
+and the current area coordinates agree). The line load is P·h, h the band's
+height in reference arc length.
 
-Shear stabilisation and its relaxation (Sauer et al. 2017, updated reference,
-as :mod:`solvers.pulling3d`): μ = μ0 + c α κ |b|² grows with the curvature of
-the shear reference, because the C0 penalty terms make the tangent
-indefinite in tangential motions for μ below about ακ/R² on a tube of radius
-R (measured here: μ = 1 pN/nm on the R = 20 nm tube, where ακ/R² = 3.2 pN/nm,
-stalled Newton at r_c ≈ 17.9 nm); each step is re-solved with the reference
-moved to the converged state until the response stops changing
-(:meth:`ShellModel.solve_at`), so no stabilisation force remains in a
-recorded state.
+Shear stabilisation (Sauer et al. 2017, updated reference, as
+:mod:`solvers.pulling3d`): W_s = (μ/2)(I1/J − 2) measured from the last
+converged state, with μ = μ0 + c α κ |b|² growing with the curvature of that
+state, because the C0 penalty terms make the tangent indefinite in
+tangential motions for μ below about ακ/R² on a tube of radius R (measured
+here: a uniform μ = 1 pN/nm on the R = 20 nm tube, where ακ/R² = 3.2 pN/nm,
+stalled Newton at r_c ≈ 17.9 nm on the quick mesh). With
+``shear_projection = "tangential"`` its virtual work is taken on the
+tangential part of the test function only, so it cannot push the shape
+normally (the tangent is then not symmetric). Each step is followed by
+``relax_passes`` re-solves with the reference moved to the converged state
+(:meth:`ShellModel.solve_at`); the bias left after them is path-dependent
+and measured (tests/test_neck3d.py, benchmarks/neck3d.md).
 """
 from __future__ import annotations
 
@@ -186,8 +190,9 @@ class ShellModel:
     coordinate : callable chart points → m0 (the collar band's reference coordinate).
     membrane : kappa [pN·nm], kappa_gauss [pN·nm], spontaneous_curvature [1/nm], sigma [pN/nm]
         (σ is the initial λ: the unpinched state's tension).
-    fem_options : penalty_alpha, shear_modulus, relax_passes, quadrature_degree,
-        newton_rtol, newton_atol, newton_max_it.
+    fem_options : penalty_alpha, shear_modulus (μ0), shear_curvature_factor (c),
+        shear_projection ("tangential" or "none"), relax_passes, relax_rtol,
+        quadrature_degree, newton_rtol, newton_atol, newton_max_it.
     edges : {chart tag: EdgeCondition}.
     collar : dict of :class:`CollarLoad`'s keyword arguments (position, width, ...).
     """
@@ -206,7 +211,6 @@ class ShellModel:
         self.relax_change = 0.0
         self.tangential_shear = fem_options.shear_projection == "tangential"
         self.relax_iterations = 0
-        self._relax_failure = ""
         elem_u = compat.lagrange_element(mesh, 2, (3,))
         elem_l = compat.lagrange_element(mesh, 1)
         self.W = compat.dolfinx_space(mesh, compat.mixed_element([elem_u, elem_l]))
@@ -231,7 +235,6 @@ class ShellModel:
             kappa=const(membrane.kappa), kappa_gauss=const(membrane.kappa_gauss),
             c0=const(membrane.spontaneous_curvature), shear=const(fem_options.shear_modulus),
             alpha=const(fem_options.penalty_alpha))
-        self.kappa = float(membrane.kappa)
         self.collar = CollarLoad(mesh, self.m0, **collar)
         self._build_forms(fem_options.quadrature_degree)
         self._build_bcs()
@@ -287,7 +290,7 @@ class ShellModel:
         residual = ufl.derivative(energy, self.w, v)
         if self.tangential_shear:
             # the stabilisation's virtual work on the tangential part of the test function only
-            # (Sauer et al. 2017's projected stabilisation): it cannot push the shape normally
+            # (in the spirit of Sauer et al. 2017's in-plane stabilisation): it cannot push the shape normally
             n = kin.normal
             v_t = v_u - ufl.dot(v_u, n) * n
             projected = ufl.as_vector([v_t[0], v_t[1], v_t[2], v[3]])
