@@ -309,7 +309,6 @@ class ShellModel:
         self.scalar_forms = {
             "bending": compat.form(hf.bending_energy(kin, p, dx)),
             "area": compat.form(kin.area_density * dx),
-            "collar_area": compat.form(self.collar.density * ref.area_density * dx),
         }
         self.V_dg0 = compat.dg0_space(mesh)
         q = ufl.TestFunction(self.V_dg0)
