@@ -81,6 +81,27 @@ def default_options(rtol=1e-10, atol=1e-6, max_it=12, linesearch="basic", stol=1
     }
 
 
+@contextlib.contextmanager
+def projected_options(prefix: str, defaults: dict):
+    """``defaults`` in PETSc's options database under ``prefix`` where the user set nothing, for the block.
+
+    Collective: every rank sees the same options (PETSC_OPTIONS reaches all of them).
+    Removed afterwards, so a user's option always wins and nothing lingers.
+    """
+    opts = PETSc.Options()
+    added = []
+    for key, value in defaults.items():
+        name = prefix + key
+        if not opts.hasName(name):
+            opts[name] = value
+            added.append(name)
+    try:
+        yield
+    finally:
+        for name in added:
+            opts.delValue(name)
+
+
 class NewtonSolver:
     """SNES Newton solver of F(w) = 0 with Jacobian J, Dirichlet conditions ``bcs``.
 
@@ -110,24 +131,9 @@ class NewtonSolver:
         self.snes.setJacobian(self._assemble_jacobian, self.matrix)
         self._x = compat.petsc_vec(w).duplicate()
 
-    @contextlib.contextmanager
     def project_defaults(self):
-        """The project's defaults in PETSc's options database where the user set nothing, for the block.
-
-        Collective: every rank sees the same options (PETSC_OPTIONS reaches all of them).
-        """
-        opts = PETSc.Options()
-        added = []
-        for key, value in self.defaults.items():
-            name = self.prefix + key
-            if not opts.hasName(name):
-                opts[name] = value
-                added.append(name)
-        try:
-            yield
-        finally:
-            for name in added:
-                opts.delValue(name)
+        """The project's defaults in PETSc's options database for the block (:func:`projected_options`)."""
+        return projected_options(self.prefix, self.defaults)
 
     def _sync(self, x):
         x.copy(compat.petsc_vec(self.w))

@@ -161,23 +161,29 @@ def element_quality(positions: np.ndarray, V_u, comm) -> dict:
     return {"min_element_quality": q_min, "mean_element_quality": q_sum / comm.allreduce(n_cells, op=MPI.SUM)}
 
 
-def fourier_amplitudes(theta: np.ndarray, radius: np.ndarray, modes=range(1, 7)) -> dict:
-    """Amplitudes |c_n|/c_0 of r(θ) = c_0 + Σ c_n e^{inθ} on a closed ring of points.
+def fourier_coefficients(theta: np.ndarray, values: np.ndarray, modes=range(0, 7)) -> dict:
+    """|c_n| of f(θ) = Σ c_n e^{inθ} on a closed ring of points (n ≥ 0).
 
-    The ring's points are sorted by angle and r(θ) integrated as a periodic
+    The ring's points are sorted by angle and f(θ) integrated as a periodic
     piecewise-linear function (trapezoid rule on the uneven spacing).
     """
     order = np.argsort(theta)
     t = np.concatenate([theta[order], [theta[order][0] + 2 * math.pi]])
-    r = np.concatenate([radius[order], [radius[order][0]]])
+    f0 = np.concatenate([values[order], [values[order][0]]])
     dt = np.diff(t)
-    mean = float(np.sum(0.5 * (r[1:] + r[:-1]) * dt)) / (2 * math.pi)
     out = {}
     for n in modes:
-        f = r * np.exp(-1j * n * t)
-        c = np.sum(0.5 * (f[1:] + f[:-1]) * dt) / math.pi
-        out[n] = float(abs(c)) / (2.0 * mean) if mean > 0 else math.nan
+        f = f0 * np.exp(-1j * n * t)
+        out[n] = float(abs(np.sum(0.5 * (f[1:] + f[:-1]) * dt))) / (2 * math.pi)
     return out
+
+
+def fourier_amplitudes(theta: np.ndarray, radius: np.ndarray, modes=range(1, 7)) -> dict:
+    """Amplitudes |c_n|/c_0 of r(θ) = c_0 + Σ c_n e^{inθ} on a closed ring of points
+    (:func:`fourier_coefficients`; for a real r, the cosine amplitude of mode n is 2|c_n|)."""
+    coeff = fourier_coefficients(theta, radius, [0, *modes])
+    mean = coeff[0]
+    return {n: coeff[n] / mean if mean > 0 else math.nan for n in modes}
 
 
 class ShellModel:
@@ -246,6 +252,8 @@ class ShellModel:
                                        self._radius_constraint, ctol=1e-9 * max(1.0, self.ring_radius()),
                                        fixed_dofs=self.fixed_dofs)
         self.control = "pressure"
+        self._inertia = None
+        self._mass = None
         self.target_radius = self.ring_radius()
         self.reference_area = assemble_scalar(self.scalar_forms["area"])
         self.reference_ring_radius = self.ring_radius()
@@ -303,6 +311,7 @@ class ShellModel:
         load = (ufl.derivative(self.collar.energy(x, ref, dx, unit), self.w, v)
                 if self.collar.direction == "radial" else self.collar.virtual_work(kin, ref, v_u, dx, unit))
         self.energy = energy
+        self._shear_energy = shear_energy
         self.residual_form = compat.form(residual)
         self.jacobian_form = compat.form(ufl.derivative(residual, self.w, ufl.TrialFunction(self.W)))
         self.load_form = compat.form(load)
@@ -517,6 +526,79 @@ class ShellModel:
                 break
         # converged with the shear reference of its last pass (kept: the residual is the solver's)
         return result
+
+    def stability(self):
+        """The inertia of the tangent at the current state (:class:`solvers.stability.Inertia`; collective).
+
+        The tangent is the Hessian of the total potential with the full shear
+        stabilisation measured from the state itself (so it adds μ|dev ε(δu)|² ≥ 0,
+        ε the linearised membrane strain, and vanishes on rigid motions), the
+        tension rows as constraints and, under radius control, the collar radius
+        as a bordered constraint. Stable: negative pivots = λ dofs (+1 bordered).
+        Needs a conservative load: the radial collar per reference area.
+        """
+        from solvers.stability import InertiaCheck
+
+        if self.collar.direction != "radial":
+            raise ValueError("the inertia test needs a conservative collar (collar.direction = 'radial'); "
+                             "the normal collar is a follower load with a non-symmetric tangent")
+        if self._inertia is None:
+            if self.tangential_shear:
+                total = self.energy + self._shear_energy
+                hessian = compat.form(ufl.derivative(ufl.derivative(total, self.w, ufl.TestFunction(self.W)),
+                                                     self.w, ufl.TrialFunction(self.W)))
+            else:
+                hessian = self.jacobian_form       # already the Hessian of the potential
+            self._inertia = InertiaCheck(hessian, self.bcs, self.V_l.dofmap.index_map.size_global, self.comm,
+                                         prefix=PETSC_PREFIX + "stability_")
+        saved = self.X_shear.x.array.copy()
+        self.accept()
+        try:
+            border = self._radius_constraint()[1] if self.control == "radius" else None
+            return self._inertia.count(border)
+        finally:
+            self.X_shear.x.array[:] = saved
+
+    def lowest_mode(self, **kwargs):
+        """The eigenpair of the tangent nearest zero on the constraints, at the factors of the last
+        :meth:`stability` (:meth:`solvers.stability.InertiaCheck.lowest_mode`, M the reference-area
+        mass matrix of u), with the mode's shape at the collar: its radial part around the ring,
+        Fourier-analysed (amplitude per azimuthal n = 0..6, normalised to the largest), and the
+        fraction of the mode's squared norm in normal motion (1: normal, 0: tangential: a mode of
+        the discretisation's tangential flows, not buckling)."""
+        if self._inertia is None:
+            raise RuntimeError("lowest_mode needs a stability() first (its factors)")
+        if self._mass is None:
+            self._build_mode_forms()
+        border = self._radius_constraint()[1] if self.control == "radius" else None
+        mode = self._inertia.lowest_mode(self._mass, border, **kwargs)
+        owned = mode.vector.getLocalSize()            # the Vec has no ghosts; the Function's array does
+        self._mode.x.array[:owned] = mode.vector.array_r
+        self._mode.x.scatter_forward()
+        du = self._mode.x.array[self.map_u].reshape(-1, 3)
+        p = self._ring_points()
+        radial = (du[self._ring_nodes, 0] * p[:, 0] + du[self._ring_nodes, 1] * p[:, 1]) / np.hypot(p[:, 0], p[:, 1])
+        theta = np.concatenate(self.comm.allgather(np.arctan2(p[:, 1], p[:, 0])))
+        coeff = fourier_coefficients(theta, np.concatenate(self.comm.allgather(radial)))
+        peak = max(coeff.values()) or 1.0
+        shape = {n: c / peak for n, c in coeff.items()}
+        normal_sq, total_sq = (assemble_scalar(f) for f in self._mode_forms)
+        return mode, {"azimuthal": shape, "mode_number": int(max(shape, key=shape.get)),
+                      "normal_fraction": normal_sq / total_sq if total_sq > 0 else 0.0}
+
+    def _build_mode_forms(self):
+        """The mass matrix of u (reference area; zero Dirichlet rows) and the mode's normal/total norms."""
+        u, _ = ufl.split(ufl.TrialFunction(self.W))
+        v, _ = ufl.split(ufl.TestFunction(self.W))
+        dx = chart_measures(self.chart, 2)[0]
+        area0 = hf.kinematics(self.X0).area_density
+        self._mass = fem_petsc.assemble_matrix(compat.form(ufl.inner(u, v) * area0 * dx), self.bcs, diagonal=0.0)
+        self._mass.assemble()
+        self._mode = fem.Function(self.W)
+        du, _ = ufl.split(self._mode)
+        normal = hf.kinematics(self.X0 + ufl.split(self.w)[0]).normal
+        self._mode_forms = (compat.form(ufl.dot(du, normal) ** 2 * area0 * dx),
+                            compat.form(ufl.dot(du, du) * area0 * dx))
 
     def residual_norm(self) -> float:
         """‖F(w)‖ at the current state (Dirichlet rows included)."""

@@ -1,0 +1,210 @@
+"""Stability of an equilibrium from the inertia of its symmetric tangent (physics-free).
+
+For a conservative problem the tangent of the constrained equilibrium is the
+Hessian of the Lagrangian, a symmetric saddle-point matrix
+
+    A = [ K   Bᵀ ]      K: displacement Hessian,  B: the m constraint rows
+        [ B   0  ]      (here the tension multiplier's, J = 1, in weak form).
+
+If B has full rank, A has exactly m negative eigenvalues when K is positive
+definite on ker B, and more when some admissible motion lowers the energy
+(Haynsworth's inertia additivity; Gould 1985, "On practical conditions for
+the existence and uniqueness of solutions to the general equality quadratic
+programming problem"). So a state is **stable on the constraint manifold
+iff the number of negative pivots of an LDLᵀ factorization of A equals the
+number of constraint rows** (Sylvester's law of inertia: the pivots' signs
+are the eigenvalues' signs).
+
+A scalar displacement control c(w) = 0 with its multiplier (the collar
+pressure under radius control) borders A by g = ∂c/∂w:
+
+    M = [ A   g ]     In(M) = In(A) + In(−gᵀA⁻¹g)
+        [ gᵀ  0 ]
+
+(the Schur complement), so M's negative count is A's plus one when
+gᵀA⁻¹g > 0, and the stable count is m + 1: one solve with A's factors.
+
+The factorization is MUMPS's symmetric indefinite LDLᵀ (PETSc's Cholesky on
+a matrix not flagged SPD gives MUMPS SYM = 2); in parallel MUMPS counts the
+inertia only with ICNTL(13) = 1 (no ScaLAPACK root). Dirichlet rows and
+columns are replaced by the identity (dolfinx's assembly with ``bcs``): each
+adds a positive pivot and changes no other sign. Null pivots are detected
+(ICNTL(24) = 1, which PETSc's inertia requires) at MUMPS's default
+threshold and counted in ``zero``; the caller finds critical points by the
+change of the counts between steps.
+"""
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import dolfinx.fem.petsc as fem_petsc
+from petsc4py import PETSc
+
+from solvers.newton import projected_options
+
+log = logging.getLogger(__name__)
+
+__all__ = ["Inertia", "InertiaCheck", "LowestMode"]
+
+
+@dataclass(frozen=True)
+class Inertia:
+    """Negative/zero/positive pivot counts of the tangent, and the negative count of a stable state."""
+
+    negative: int
+    zero: int
+    positive: int
+    expected: int
+
+    @property
+    def excess(self) -> int:
+        """Negative pivots beyond the constraint rows: the number of energy-lowering admissible motions."""
+        return self.negative - self.expected
+
+    @property
+    def stable(self) -> bool:
+        return self.negative == self.expected and self.zero == 0
+
+    @property
+    def verdict(self) -> str:
+        return "stable" if self.stable else "unstable"
+
+
+@dataclass
+class LowestMode:
+    """The constrained eigenpair of smallest |θ|: K v = θ M v on ker B (and gᵀv = 0 when bordered).
+
+    ``value`` θ (pN/nm³ with M the reference-area mass matrix of u): its sign is the state's
+    stability in the direction ``vector`` (a PETSc Vec in the layout of the unknowns, λ part the
+    multiplier's response); ``residual`` ‖A x − θ M x‖/‖A x‖ of the last iterate, ``iterations``.
+    """
+
+    value: float
+    vector: object
+    residual: float
+    iterations: int
+
+
+def _default_options(parallel: bool) -> dict:
+    opts = {
+        "ksp_type": "preonly",
+        "pc_type": "cholesky",
+        "pc_factor_mat_solver_type": "mumps",
+        "mat_mumps_icntl_14": 200,     # workspace of the indefinite saddle point (model.md §5)
+        "mat_mumps_icntl_24": 1,       # null-pivot detection: PETSc's inertia requires it
+    }
+    if parallel:
+        opts["mat_mumps_icntl_13"] = 1  # the inertia is counted only without ScaLAPACK on the root
+    return opts
+
+
+class InertiaCheck:
+    """The inertia of a symmetric tangent form, assembled with Dirichlet ``bcs``.
+
+    Parameters
+    ----------
+    hessian_form : compiled bilinear form of the Lagrangian's Hessian (symmetric).
+    bcs : Dirichlet conditions of the problem (identity rows and columns).
+    constraint_rows : global number of constraint rows of the saddle point (the multiplier dofs).
+    prefix : PETSc options prefix (``-<prefix>pc_factor_mat_solver_type`` etc. override the defaults).
+    """
+
+    def __init__(self, hessian_form, bcs, constraint_rows: int, comm, prefix: str = "stability_"):
+        self.form = hessian_form
+        self.bcs = bcs
+        self.constraint_rows = int(constraint_rows)
+        self.prefix = prefix
+        self.defaults = _default_options(comm.size > 1)
+        self.matrix = fem_petsc.create_matrix(hessian_form)
+        self.ksp = PETSc.KSP().create(comm)
+        self.ksp.setOptionsPrefix(prefix)
+        with projected_options(prefix, self.defaults):
+            self.ksp.setFromOptions()
+        self._solution = None
+
+    def count(self, border=None) -> Inertia:
+        """The inertia at the current state of the form's coefficients (collective).
+
+        ``border``: the gradient g (PETSc Vec, zero at Dirichlet dofs) of a scalar constraint whose
+        multiplier is an extra unknown (displacement control), or None.
+        """
+        A = self.matrix
+        A.zeroEntries()
+        fem_petsc.assemble_matrix(A, self.form, self.bcs)
+        A.assemble()
+        A.setOption(PETSc.Mat.Option.SYMMETRIC, True)
+        with projected_options(self.prefix, self.defaults):
+            self.ksp.setFromOptions()
+            self.ksp.setOperators(A)
+            self.ksp.setUp()
+        pc = self.ksp.getPC()
+        negative, zero, positive = pc.getFactorMatrix().getInertia()
+        expected = self.constraint_rows
+        if border is not None:
+            if self._solution is None:
+                self._solution = border.duplicate()
+            self.ksp.solve(border, self._solution)
+            schur = -border.dot(self._solution)          # the border's Schur complement −gᵀA⁻¹g
+            expected += 1
+            if schur < 0:
+                negative += 1
+            elif schur > 0:
+                positive += 1
+            else:
+                zero += 1
+        result = Inertia(int(negative), int(zero), int(positive), expected)
+        log.debug("inertia: %d negative (stable: %d), %d zero, %d positive: %s",
+                  result.negative, expected, result.zero, result.positive, result.verdict)
+        return result
+
+    def lowest_mode(self, mass, border=None, start=None, max_it: int = 60, rtol: float = 1e-6) -> LowestMode:
+        """Inverse iteration x ← A⁻¹ M x on the factors of the last :meth:`count` (collective).
+
+        M (``mass``, assembled with zero Dirichlet rows) is singular on the multiplier rows, so the
+        iteration lives on ker B: it converges to the eigenvector of the constrained pencil
+        (K, M) on ker B whose θ is nearest zero, the test function of a critical point (θ = 0 there)
+        and its mode. A border g is eliminated by its Schur complement (two solves per iteration).
+        θ is the Rayleigh quotient xᵀAx / xᵀMx. Stops when ‖Ax − θMx‖ ≤ rtol‖Ax‖.
+        """
+        A = self.matrix
+        x = A.createVecRight()
+        if start is not None:
+            start.copy(x)
+        else:
+            rng = __import__("numpy").random.default_rng(12345 + x.getOwnershipRange()[0])
+            x.setArray(rng.standard_normal(x.getLocalSize()))
+        b, Mx, Ax, gsol = (x.duplicate() for _ in range(4))
+        if border is not None:
+            self.ksp.solve(border, gsol)
+            gAg = border.dot(gsol)
+        theta, residual = 0.0, float("inf")
+        try:
+            for it in range(1, max_it + 1):
+                mass.mult(x, Mx)
+                self.ksp.solve(Mx, b)
+                if border is not None:
+                    b.axpy(-border.dot(b) / gAg, gsol)     # the component along A⁻¹g removed: gᵀb = 0
+                b.scale(1.0 / b.norm())
+                b.copy(x)
+                A.mult(x, Ax)
+                mass.mult(x, Mx)
+                theta = Ax.dot(x) / Mx.dot(x)
+                Ax.axpy(-theta, Mx)
+                if border is not None:
+                    # the border's multiplier takes up the force along g: measure the rest
+                    Ax.axpy(-Ax.dot(border) / border.dot(border), border)
+                A.mult(x, b)
+                residual = Ax.norm() / max(b.norm(), 1e-300)
+                if residual <= rtol:
+                    break
+            return LowestMode(float(theta), x, float(residual), it)
+        finally:
+            for v in (b, Mx, Ax, gsol):
+                v.destroy()
+
+    def destroy(self):
+        self.ksp.destroy()
+        self.matrix.destroy()
+        if self._solution is not None:
+            self._solution.destroy()
