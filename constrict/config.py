@@ -625,6 +625,9 @@ class Neck3dControlSection:
     max_step: float = param(1.0, type=float, units="nm or pN/nm²", gt=0.0, le=STEP_MAX, doc="largest step; >= initial_step")
     max_failures: int = param(6, type=int, ge=1, le=1000, doc="consecutive failed steps before giving up")
     axisym_tol: float = param(1e-6, type=float, gt=0.0, le=1e-3, doc="solve_bvp tolerance of the axisymmetric curve")
+    stability: bool = param(True, type=bool,
+                            doc="inertia test and lowest constrained mode of every converged step "
+                                "(solvers/stability.py; needs collar.direction = \"radial\", a conservative load)")
 
 
 @dataclass(frozen=True)
@@ -682,6 +685,9 @@ class Neck3dConfig:
             raise ConfigError(f"control.max_step = {k.max_step:g} must be >= control.initial_step = {k.initial_step:g}")
         if f.collar_mesh_size > f.mesh_size:
             raise ConfigError(f"fem.collar_mesh_size = {f.collar_mesh_size:g} must be <= fem.mesh_size = {f.mesh_size:g} (nm)")
+        if k.stability and c.direction != "radial":
+            raise ConfigError(f'control.stability = true needs collar.direction = "radial" (got "{c.direction}": a '
+                              "follower load, whose tangent is not symmetric); set control.stability = false")
         # cells ≈ area / (0.43 h²): refuse meshes that would not fit in memory
         cells = 2 * math.pi * g.radius * g.tube_length / (0.43 * f.mesh_size ** 2) + \
             2 * math.pi * g.radius * 2 * (f.collar_refine_width + 5.0) / (0.43 * f.collar_mesh_size ** 2)

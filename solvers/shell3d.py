@@ -571,7 +571,7 @@ class ShellModel:
         if self._mass is None:
             self._build_mode_forms()
         border = self._radius_constraint()[1] if self.control == "radius" else None
-        mode = self._inertia.lowest_mode(self._mass, border, **kwargs)
+        mode = self._inertia.lowest_mode(self._mass, border, start=self._mode_start, **kwargs)
         owned = mode.vector.getLocalSize()            # the Vec has no ghosts; the Function's array does
         self._mode.x.array[:owned] = mode.vector.array_r
         self._mode.x.scatter_forward()
@@ -595,6 +595,15 @@ class ShellModel:
         self._mass = fem_petsc.assemble_matrix(compat.form(ufl.inner(u, v) * area0 * dx), self.bcs, diagonal=0.0)
         self._mass.assemble()
         self._mode = fem.Function(self.W)
+        # the inverse iteration's start: smooth in X0, every azimuthal number, the same on any partition
+        X = self.X0.x.array.reshape(-1, 3)
+        angle = np.arctan2(X[:, 1], X[:, 0])
+        start = np.zeros_like(self.w.x.array)
+        for comp in range(3):
+            start[self.map_u[comp::3]] = sum(np.cos(n * angle + 0.7 * comp + 0.3 * n) * np.sin(0.05 * (n + 1) * X[:, 2] + n)
+                                             for n in range(7))
+        self._mode.x.array[:] = start
+        self._mode_start = compat.petsc_vec(self._mode).copy()
         du, _ = ufl.split(self._mode)
         normal = hf.kinematics(self.X0 + ufl.split(self.w)[0]).normal
         self._mode_forms = (compat.form(ufl.dot(du, normal) ** 2 * area0 * dx),

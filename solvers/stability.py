@@ -165,15 +165,15 @@ class InertiaCheck:
         iteration lives on ker B: it converges to the eigenvector of the constrained pencil
         (K, M) on ker B whose θ is nearest zero, the test function of a critical point (θ = 0 there)
         and its mode. A border g is eliminated by its Schur complement (two solves per iteration).
-        θ is the Rayleigh quotient xᵀAx / xᵀMx. Stops when ‖Ax − θMx‖ ≤ rtol‖Ax‖.
+        θ is the Rayleigh quotient xᵀAx / xᵀMx. Stops when ‖Ax − θMx‖ ≤ rtol‖Ax‖. ``start``: the first
+        iterate (a Vec of the unknowns' layout; make it partition-independent for reproducible runs).
         """
         A = self.matrix
         x = A.createVecRight()
         if start is not None:
-            start.copy(x)
+            x.setArray(start.getArray(readonly=True)[: x.getLocalSize()])
         else:
-            rng = __import__("numpy").random.default_rng(12345 + x.getOwnershipRange()[0])
-            x.setArray(rng.standard_normal(x.getLocalSize()))
+            x.set(1.0)
         b, Mx, Ax, gsol = (x.duplicate() for _ in range(4))
         if border is not None:
             self.ksp.solve(border, gsol)

@@ -108,6 +108,21 @@ def _trace_axisym(cfg, run) -> tuple[list, str]:
     return rows, curve.stop
 
 
+def stability_columns(model) -> dict:
+    """The stability of the model's current state under its control (series columns).
+
+    ``negative_excess``: negative pivots of the tangent beyond its constraint rows (0: stable);
+    ``stable`` 1/0; the constrained eigenvalue nearest zero (pN/nm³, M the reference-area mass
+    matrix), its mode's dominant azimuthal number at the collar ring and its fraction of normal
+    motion, and the inverse iteration's relative residual.
+    """
+    inertia = model.stability()
+    mode, shape = model.lowest_mode(max_it=40)
+    return {"negative_excess": inertia.excess, "zero_pivots": inertia.zero, "stable": int(inertia.stable),
+            "lowest_eigenvalue_pN_per_nm3": mode.value, "lowest_mode_n": shape["mode_number"],
+            "lowest_mode_normal_fraction": shape["normal_fraction"], "lowest_mode_residual": mode.residual}
+
+
 def _axisym_load_at(rows, radius: float) -> float:
     """The axisymmetric line load at collar radius ``radius`` (linear in the curve's points), or nan."""
     import numpy as np
@@ -163,6 +178,8 @@ def run(cfg, run) -> dict:
                    step_size=step_size, control_value=load, axisym_line_load_pN_per_nm=axi,
                    line_load_rel_diff=(rec["line_load_pN_per_nm"] / axi - 1.0) if axi and math.isfinite(axi)
                    else math.nan)
+        if k.stability:
+            rec.update(stability_columns(model))
         return rec
 
     def write_fields(time_value: float):
@@ -188,11 +205,15 @@ def run(cfg, run) -> dict:
                 if run.want_fields(step.index, last=False):
                     write_fields(rec["constriction_nm"])
                 bar.update_to(abs(step.load - start_value))
+                verdict = ""
+                if k.stability:
+                    verdict = (f", {'stable' if rec['stable'] else 'UNSTABLE'} (lowest θ = "
+                               f"{rec['lowest_eigenvalue_pN_per_nm3']:.3e} pN/nm³, n = {rec['lowest_mode_n']})")
                 run.log.info("step %d: collar radius %.4f nm, line load %.5g pN/nm (axisym %.5g), pinch %.4f nm, "
-                             "mode-2 amplitude %.2e, min quality %.3f, Newton %d + %d",
+                             "mode-2 amplitude %.2e, min quality %.3f, Newton %d + %d%s",
                              step.index, rec["collar_radius_nm"], rec["line_load_pN_per_nm"],
                              rec["axisym_line_load_pN_per_nm"], rec["pinch_radius_nm"], rec["mode2_amplitude"],
-                             rec["min_element_quality"], step.iterations, model.relax_iterations)
+                             rec["min_element_quality"], step.iterations, model.relax_iterations, verdict)
     except ContinuationError as exc:
         error = exc
     finally:
@@ -209,6 +230,9 @@ def run(cfg, run) -> dict:
                "final_pinch_radius_nm": last["pinch_radius_nm"],
                "max_mode_amplitude": max(max(r[f"mode{n}_amplitude"] for n in range(1, 7)) for r in rows),
                "axisym_points": len(axisym_rows), "axisym_stop": axisym_stop,
+               "stability_checked": bool(k.stability),
+               "first_unstable_collar_radius_nm": next((r["collar_radius_nm"] for r in rows if not r.get("stable", 1)),
+                                                       None),
                "stopped": str(error) if error else ""}
     if run.is_root:
         (run.path / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
@@ -236,7 +260,8 @@ def movie(run_dir: Path, cfg) -> list:
 
 
 def plot(run_dir: Path, cfg, figures: bool = True) -> dict:
-    """Line load, stiffness, bending energy and ovality against constriction, 3D and axisymmetric."""
+    """Line load, stiffness, bending energy and ovality against constriction, 3D and axisymmetric;
+    with the stability columns, the lowest constrained eigenvalue (by mode number) and the inertia."""
     import numpy as np
 
     from constrict.plotting import existing, read_csv
@@ -256,8 +281,10 @@ def plot(run_dir: Path, cfg, figures: bool = True) -> dict:
 
     fig_dir = run_dir / "figures"
     fig_dir.mkdir(exist_ok=True)
-    fig, axes = plt.subplots(2, 2, figsize=(10, 7.5))
-    (a_load, a_stiff), (a_energy, a_oval) = axes
+    checked = "lowest_eigenvalue_pN_per_nm3" in s3
+    fig, axes = plt.subplots(2, 3 if checked else 2, figsize=(14.5 if checked else 10, 7.5), squeeze=False)
+    a_load, a_stiff = axes[0, 0], axes[0, 1]
+    a_energy, a_oval = axes[1, 0], axes[1, 1]
 
     def stiffness(c, load):
         return np.gradient(load, c) if len(c) > 2 else np.full_like(c, np.nan)
@@ -273,6 +300,19 @@ def plot(run_dir: Path, cfg, figures: bool = True) -> dict:
         a_energy.plot(ca, sa["bending_energy_pNnm"], "k--", label="axisymmetric")
     for n in range(1, 7):
         a_oval.semilogy(c3, np.maximum(s3[f"mode{n}_amplitude"], 1e-17), label=f"n = {n}")
+    if checked:
+        unstable = s3["stable"] < 0.5
+        if np.any(unstable):
+            a_load.plot(c3[unstable], s3["line_load_pN_per_nm"][unstable], "rx", ms=7, label="3D unstable")
+        a_eig, a_count = axes[0, 2], axes[1, 2]
+        for n in np.unique(s3["lowest_mode_n"]).astype(int):
+            sel = s3["lowest_mode_n"] == n
+            a_eig.plot(c3[sel], s3["lowest_eigenvalue_pN_per_nm3"][sel], "o", ms=4, label=f"lowest mode: n = {n}")
+        a_eig.axhline(0.0, color="k", lw=0.8)
+        a_eig.set_ylabel("lowest constrained eigenvalue θ (pN/nm³)")
+        a_count.step(c3, s3["negative_excess"], where="post", label="negative pivots beyond the constraints")
+        a_count.plot(c3, s3["lowest_mode_normal_fraction"], "s", ms=3, label="lowest mode: normal fraction")
+        a_count.set_ylabel("count / fraction")
     a_load.set_ylabel("line load P·h (pN/nm)")
     a_stiff.set_ylabel("stiffness d(line load)/d(constriction) (pN/nm²)")
     a_energy.set_ylabel("bending energy (pN·nm)")

@@ -260,3 +260,13 @@ def test_mesh_estimate_refuses_absurd_3d_meshes():
     assert load_config("quick", ["geometry.hole_radius=5", 'study.models=["axisym"]']).geometry.hole_radius == 5.0
     # the benchmark's finest mesh (7.5k cells) still loads
     assert load_config("quick", ["fem.mesh_size=0.7"]).fem.mesh_size == 0.7
+
+
+def test_neck3d_stability_needs_the_conservative_collar():
+    """The inertia test needs a symmetric tangent: a normal (follower) collar with control.stability on is
+    refused with the key and the way out; with it off the config loads."""
+    message = _error(['collar.direction="normal"'], name="neck3d_tube_quick")
+    assert message == ('control.stability = true needs collar.direction = "radial" (got "normal": a follower load, '
+                       'whose tangent is not symmetric); set control.stability = false')
+    cfg = load_config("neck3d_tube_quick", ['collar.direction="normal"', "control.stability=false"])
+    assert cfg.collar.direction == "normal" and not cfg.control.stability

@@ -1,9 +1,10 @@
 """The 3D neck constriction on the generic shell model (solvers/shell3d.py, studies/neck3d.py).
 
 Checks: the conformal chart of a profile, the ring's Fourier analysis, the
-unpinched tube as a discrete equilibrium, radius control (bordered Newton)
-against pressure control at the same state, and the 3D line load against
-the axisymmetric model of the same problem (area-fixed tube, material band).
+unpinched tube as a discrete equilibrium, the stability count on states of
+known verdict, radius control (bordered Newton) against pressure control at
+the same state, one process against two, and the 3D line load against the
+axisymmetric model of the same problem (area-fixed tube, material band).
 """
 from __future__ import annotations
 
@@ -104,6 +105,38 @@ def test_radius_and_pressure_control_land_on_the_same_state(quick_tube):
     model.relax_passes, model.relax_rtol = cfg.fem.relax_passes, cfg.fem.relax_rtol
 
 
+def test_stability_count_of_the_unpinched_tube_and_of_a_negative_tension(quick_tube):
+    """The inertia test (solvers/stability.py) on states of known verdict.
+
+    The unpinched tube is a stable equilibrium: the tangent has exactly as many negative pivots as
+    tension rows (λ dofs), plus one under radius control (the bordered constraint). Its lowest
+    constrained mode is the sideways (n = 1) bending of the clamped tube, a translation-like motion
+    of the cross-sections: half normal, half tangential (normal fraction 0.497 measured), with
+    θ > 0. With the tension made strongly negative (λ = −2 pN/nm everywhere, ten times the
+    tension's magnitude, compressive) the surface has energy-lowering area-preserving motions:
+    measured 3 negative pivots beyond the constraints. λ = −0.5 pN/nm is still held by the bending
+    stiffness (measured stable)."""
+    cfg, model, start = quick_tube
+    model.restore(start)
+    model.set_control("pressure")
+    inertia = model.stability()
+    assert inertia.stable and inertia.expected == model.V_l.dofmap.index_map.size_global
+    mode, shape = model.lowest_mode()
+    assert mode.value > 0 and mode.residual < 1e-3
+    assert shape["mode_number"] == 1 and shape["normal_fraction"] == pytest.approx(0.5, abs=0.02)
+    model.set_control("radius")
+    bordered = model.stability()
+    assert bordered.stable and bordered.expected == inertia.expected + 1
+    assert model.lowest_mode()[0].value == pytest.approx(mode.value, rel=1e-3)   # the n = 1 mode leaves the ring's mean radius
+    model.set_control("pressure")
+    model.w.x.array[model.map_l] = -2.0
+    compressed = model.stability()
+    assert not compressed.stable and compressed.excess >= 1
+    model.w.x.array[model.map_l] = -0.5
+    assert model.stability().stable
+    model.restore(start)
+
+
 NECK_QUICK = ["neck3d_tube_quick", "--set", "control.radius_min=19", "--set", "study.compare_axisym=false",
               "--set", "output.every=1", "--set", "output.figures=false"]
 NECK_PHYSICAL = ("line_load_pN_per_nm", "pressure_pN_per_nm2", "collar_radius_nm", "pinch_radius_nm",
@@ -130,6 +163,11 @@ def test_two_processes_give_the_serial_curve(run_constrict, tmp_path):
             assert float(b[key]) == pytest.approx(float(a[key]), rel=1e-7), (key, a["step"], a[key], b[key])
         for n in range(1, 7):       # round-off level on both (the mesh is the same)
             assert abs(float(b[f"mode{n}_amplitude"]) - float(a[f"mode{n}_amplitude"])) < 1e-7
+        # the inertia (MUMPS ICNTL(13) = 1 in parallel) and the lowest mode from the same start vector
+        assert a["negative_excess"] == b["negative_excess"] == "0" and a["stable"] == b["stable"] == "1"
+        assert a["lowest_mode_n"] == b["lowest_mode_n"]
+        assert float(b["lowest_eigenvalue_pN_per_nm3"]) == pytest.approx(float(a["lowest_eigenvalue_pN_per_nm3"]),
+                                                                          rel=1e-6)
     assert float(rows[2][-1]["collar_radius_nm"]) == pytest.approx(19.0, abs=1e-6)   # the last target
 
 
