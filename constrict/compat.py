@@ -80,9 +80,17 @@ def form(expression, optimize: bool = True):
     import os
 
     cflags = os.environ.get("CONSTRICT_JIT_CFLAGS", "-O1").split() if optimize else ["-O0"]
+    # a process that finds the same form being compiled by another (two runs started together on a
+    # cold cache) waits for it up to "timeout" s (dolfinx's default 10 s is shorter than the 3D
+    # forms' compile: the waiting run then failed with "JIT compilation timed out")
+    options = {"cffi_extra_compile_args": cflags, "timeout": JIT_WAIT_S}
     if LEGACY:
-        return dolfinx.fem.form(expression, jit_params={"cffi_extra_compile_args": cflags})
-    return dolfinx.fem.form(expression, jit_options={"cffi_extra_compile_args": cflags})
+        return dolfinx.fem.form(expression, jit_params=options)
+    return dolfinx.fem.form(expression, jit_options=options)
+
+
+#: how long a process waits for a form another process is compiling (s)
+JIT_WAIT_S = 900
 
 
 def petsc_vec(u):

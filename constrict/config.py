@@ -641,6 +641,9 @@ class Neck3dFemSection:
                                        doc="half-width of the band around the collar meshed at collar_mesh_size")
     size_growth: float = param(0.3, type=float, gt=0.0, le=10.0,
                                doc="growth of the element size per nm of arc length beyond that band")
+    mesh_rotation: float = param(0.0, type=float, units="degrees", ge=0.0, le=360.0,
+                                 doc="turn the chart geometry about the axis before meshing (another mesh "
+                                     "of the same surface; a check of mesh orientation)")
     penalty_alpha: float = param(8.0, type=float, gt=0.0, le=1e3, doc="C0 interior-penalty α")
     shear_modulus: float = param(1.0, type=float, units="pN/nm", ge=0.0, le=TENSION_MAX,
                                  doc="μ0 of the shear stabilisation (updated reference: the last converged state)")
@@ -649,6 +652,9 @@ class Neck3dFemSection:
                                       'bias; non-symmetric tangent); "none": the full shear energy')
     shear_curvature_factor: float = param(1.0, type=float, ge=0.0, le=1e3,
                                           doc="c in μ = μ0 + c α κ |b|² (|b|² = κ1² + κ2² of the shear reference)")
+    stability_shear_scale: float = param(1.0, type=float, ge=1e-6, le=1.0,
+                                         doc="weight of the shear stabilisation in the stability tangent "
+                                             "(1: as in the solve; the verdict depends on it: benchmarks/stability.md)")
     relax_passes: int = param(3, type=int, ge=0, le=100,
                               doc="re-solves per step with the shear reference moved to the state (removes the bias)")
     relax_rtol: float = param(1e-7, type=float, gt=0.0, le=1e-2,

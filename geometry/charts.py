@@ -154,7 +154,7 @@ RING = 20
 
 
 def ring_annulus_chart(inner_radius: float, outer_radius: float, size, rings=(),
-                       comm=MPI.COMM_WORLD) -> Chart:
+                       comm=MPI.COMM_WORLD, rotation: float = 0.0) -> Chart:
     """Annulus chart whose mesh follows the circles ``rings`` (chart radii), with a size function.
 
     ``size(ρ)`` is the element size in the chart at chart radius ρ (a Python
@@ -163,7 +163,10 @@ def ring_annulus_chart(inner_radius: float, outer_radius: float, size, rings=(),
     Each ring is an interface between two surfaces (OCC fragment), so its
     facets are mesh edges tagged ``RING + k`` (the collar's material ring: its
     nodes are exactly on the circle). Edges ``INNER`` and ``OUTER`` as
-    :func:`annulus_chart`.
+    :func:`annulus_chart`. ``rotation`` (rad) turns the geometry about the
+    origin before meshing: the circles' seams move, so gmsh builds another
+    mesh of the same chart (a check that no result depends on the mesh's
+    orientation about the axis).
     """
     rings = sorted(float(r) for r in rings)
     if not 0.0 < inner_radius < outer_radius:
@@ -178,7 +181,9 @@ def ring_annulus_chart(inner_radius: float, outer_radius: float, size, rings=(),
     annulus, _ = occ.cut([(2, outer)], [(2, hole)])
     circles = [(1, occ.addCircle(0, 0, 0, r)) for r in rings]
     if circles:
-        occ.fragment(annulus, circles)
+        annulus, _ = occ.fragment(annulus, circles)
+    if rotation:
+        occ.rotate(occ.getEntities(2), 0, 0, 0, 0, 0, 1, float(rotation))
     occ.synchronize()
     surfaces = gmsh.model.getEntities(2)
     gmsh.model.addPhysicalGroup(2, [s[1] for s in surfaces], SURFACE)

@@ -254,6 +254,8 @@ class ShellModel:
         self.control = "pressure"
         self._inertia = None
         self._mass = None
+        #: the shear stabilisation's weight in the stability tangent (1: as in the solve; see stability())
+        self.stability_shear_scale = fem.Constant(mesh, PETSc.ScalarType(fem_options.stability_shear_scale))
         self.target_radius = self.ring_radius()
         self.reference_area = assemble_scalar(self.scalar_forms["area"])
         self.reference_ring_radius = self.ring_radius()
@@ -530,12 +532,20 @@ class ShellModel:
     def stability(self):
         """The inertia of the tangent at the current state (:class:`solvers.stability.Inertia`; collective).
 
-        The tangent is the Hessian of the total potential with the full shear
-        stabilisation measured from the state itself (so it adds μ|dev ε(δu)|² ≥ 0,
-        ε the linearised membrane strain, and vanishes on rigid motions), the
-        tension rows as constraints and, under radius control, the collar radius
-        as a bordered constraint. Stable: negative pivots = λ dofs (+1 bordered).
-        Needs a conservative load: the radial collar per reference area.
+        The tangent is the Hessian of the physical potential plus the full shear
+        stabilisation, weighted by ``stability_shear_scale`` (s) and measured from
+        the state itself (so it adds s μ|dev ε(δu)|² ≥ 0, ε the linearised
+        membrane strain, vanishing on rigid motions), with the tension rows as
+        constraints and, under radius control, the collar radius as a bordered
+        constraint. Stable: negative pivots = λ dofs (+1 bordered). Needs a
+        conservative load: the radial collar per reference area.
+
+        The verdict depends on s (benchmarks/stability.md): the stabilisation
+        stiffens every mode with in-plane shear (s = 1 makes the tube's sideways
+        n = 1 mode 3.6× stiffer than s → 0 on the unpinched tube), and below
+        s ≈ 0.01 the C0 interior-penalty terms make tangential modes negative
+        (12 on the unpinched tube at s = 0.001), more of them the more the
+        neck is squeezed: read a count together with the lowest mode's shape.
         """
         from solvers.stability import InertiaCheck
 
@@ -543,12 +553,11 @@ class ShellModel:
             raise ValueError("the inertia test needs a conservative collar (collar.direction = 'radial'); "
                              "the normal collar is a follower load with a non-symmetric tangent")
         if self._inertia is None:
-            if self.tangential_shear:
-                total = self.energy + self._shear_energy
-                hessian = compat.form(ufl.derivative(ufl.derivative(total, self.w, ufl.TestFunction(self.W)),
-                                                     self.w, ufl.TrialFunction(self.W)))
-            else:
-                hessian = self.jacobian_form       # already the Hessian of the potential
+            # the physics without the stabilisation, plus the full shear scaled by stability_shear_scale
+            physics = self.energy if self.tangential_shear else self.energy - self._shear_energy
+            total = physics + self.stability_shear_scale * self._shear_energy
+            hessian = compat.form(ufl.derivative(ufl.derivative(total, self.w, ufl.TestFunction(self.W)),
+                                                 self.w, ufl.TrialFunction(self.W)))
             self._inertia = InertiaCheck(hessian, self.bcs, self.V_l.dofmap.index_map.size_global, self.comm,
                                          prefix=PETSC_PREFIX + "stability_")
         saved = self.X_shear.x.array.copy()
@@ -561,15 +570,27 @@ class ShellModel:
 
     def lowest_mode(self, **kwargs):
         """The eigenpair of the tangent nearest zero on the constraints, at the factors of the last
-        :meth:`stability` (:meth:`solvers.stability.InertiaCheck.lowest_mode`, M the reference-area
-        mass matrix of u), with the mode's shape at the collar: its radial part around the ring,
-        Fourier-analysed (amplitude per azimuthal n = 0..6, normalised to the largest), and the
-        fraction of the mode's squared norm in normal motion (1: normal, 0: tangential: a mode of
-        the discretisation's tangential flows, not buckling)."""
+        :meth:`stability` (:meth:`solvers.stability.InertiaCheck.lowest_mode`), with the mode's
+        shape at the collar: its radial part around the ring, Fourier-analysed (amplitude per
+        azimuthal n = 0..6, normalised to the largest), and the fraction of the mode's squared
+        norm in normal motion.
+
+        M = ∫ (δu·n)(δw·n) dA0 weighs the normal motion only (n the current normal): the
+        tangential motions and λ carry no "mass", so they are eliminated (the pencil's finite
+        eigenvalues are those of the tangent's Schur complement on the normal displacement), and
+        θ (pN/nm³) is the energy per squared normal displacement of the softest shape change with
+        the tangential flow that suits it best. The fluid's tangential flows, which only the
+        stabilisation resists, do not appear as spurious soft modes, as long as the tangent is
+        positive on them (it is not below s ≈ 0.01: see :meth:`stability`). The iteration finds
+        the θ nearest zero, which need not be the most negative one when the count says unstable.
+        """
         if self._inertia is None:
             raise RuntimeError("lowest_mode needs a stability() first (its factors)")
         if self._mass is None:
             self._build_mode_forms()
+        self._mass.zeroEntries()
+        fem_petsc.assemble_matrix(self._mass, self._mass_form, self.bcs, diagonal=0.0)
+        self._mass.assemble()
         border = self._radius_constraint()[1] if self.control == "radius" else None
         mode = self._inertia.lowest_mode(self._mass, border, start=self._mode_start, **kwargs)
         owned = mode.vector.getLocalSize()            # the Vec has no ghosts; the Function's array does
@@ -587,13 +608,15 @@ class ShellModel:
                       "normal_fraction": normal_sq / total_sq if total_sq > 0 else 0.0}
 
     def _build_mode_forms(self):
-        """The mass matrix of u (reference area; zero Dirichlet rows) and the mode's normal/total norms."""
+        """The normal mass ∫ (δu·n)(δw·n) dA0 (assembled per state; zero Dirichlet rows), the inverse
+        iteration's start vector and the mode's normal/total squared norms."""
         u, _ = ufl.split(ufl.TrialFunction(self.W))
         v, _ = ufl.split(ufl.TestFunction(self.W))
         dx = chart_measures(self.chart, 2)[0]
         area0 = hf.kinematics(self.X0).area_density
-        self._mass = fem_petsc.assemble_matrix(compat.form(ufl.inner(u, v) * area0 * dx), self.bcs, diagonal=0.0)
-        self._mass.assemble()
+        normal = hf.kinematics(self.X0 + ufl.split(self.w)[0]).normal
+        self._mass_form = compat.form(ufl.dot(u, normal) * ufl.dot(v, normal) * area0 * dx)
+        self._mass = fem_petsc.create_matrix(self._mass_form)
         self._mode = fem.Function(self.W)
         # the inverse iteration's start: smooth in X0, every azimuthal number, the same on any partition
         X = self.X0.x.array.reshape(-1, 3)
@@ -605,7 +628,6 @@ class ShellModel:
         self._mode.x.array[:] = start
         self._mode_start = compat.petsc_vec(self._mode).copy()
         du, _ = ufl.split(self._mode)
-        normal = hf.kinematics(self.X0 + ufl.split(self.w)[0]).normal
         self._mode_forms = (compat.form(ufl.dot(du, normal) ** 2 * area0 * dx),
                             compat.form(ufl.dot(du, du) * area0 * dx))
 

@@ -75,7 +75,7 @@ class Inertia:
 class LowestMode:
     """The constrained eigenpair of smallest |θ|: K v = θ M v on ker B (and gᵀv = 0 when bordered).
 
-    ``value`` θ (pN/nm³ with M the reference-area mass matrix of u): its sign is the state's
+    ``value`` θ (pN/nm³ with M a mass matrix of u per reference area): its sign is the state's
     stability in the direction ``vector`` (a PETSc Vec in the layout of the unknowns, λ part the
     multiplier's response); ``residual`` ‖A x − θ M x‖/‖A x‖ of the last iterate, ``iterations``.
     """
@@ -189,7 +189,11 @@ class InertiaCheck:
                 b.copy(x)
                 A.mult(x, Ax)
                 mass.mult(x, Mx)
-                theta = Ax.dot(x) / Mx.dot(x)
+                xMx = Mx.dot(x)
+                if not xMx > 0.0:
+                    raise ArithmeticError("inverse iteration: the iterate has no mass (xᵀMx = 0): the tangent "
+                                          "is singular on the constraints")
+                theta = Ax.dot(x) / xMx
                 Ax.axpy(-theta, Mx)
                 if border is not None:
                     # the border's multiplier takes up the force along g: measure the rest

@@ -63,7 +63,8 @@ def build_model(cfg, comm=None):
     profile = surfaces.RevolvedProfile.cylinder(g.radius, g.tube_length)
     kwargs = {} if comm is None else {"comm": comm}
     chart = charts.ring_annulus_chart(1.0, profile.outer_chart_radius, profile.chart_size(_size_function(cfg)),
-                                      rings=[float(profile.chart_radius(c.position))], **kwargs)
+                                      rings=[float(profile.chart_radius(c.position))],
+                                      rotation=math.radians(cfg.fem.mesh_rotation), **kwargs)
     edges = {charts.INNER: shell3d.EdgeCondition(), charts.OUTER: shell3d.EdgeCondition()}
     collar = dict(position=c.position, width=c.height, edge_width=c.edge_width, direction=c.direction,
                   nominal_height=c.height)

@@ -111,9 +111,9 @@ def test_stability_count_of_the_unpinched_tube_and_of_a_negative_tension(quick_t
     The unpinched tube is a stable equilibrium: the tangent has exactly as many negative pivots as
     tension rows (λ dofs), plus one under radius control (the bordered constraint). Its lowest
     constrained mode is the sideways (n = 1) bending of the clamped tube, a translation-like motion
-    of the cross-sections: half normal, half tangential (normal fraction 0.497 measured), with
-    θ > 0. With the tension made strongly negative (λ = −2 pN/nm everywhere, ten times the
-    tension's magnitude, compressive) the surface has energy-lowering area-preserving motions:
+    of the cross-sections: half normal, half tangential (normal fraction 0.503 measured), θ > 0.
+    With the tension made strongly negative (λ = −2 pN/nm everywhere, ten times the tension's
+    magnitude, compressive) the surface has energy-lowering area-preserving motions:
     measured 3 negative pivots beyond the constraints. λ = −0.5 pN/nm is still held by the bending
     stiffness (measured stable)."""
     cfg, model, start = quick_tube
@@ -135,6 +135,38 @@ def test_stability_count_of_the_unpinched_tube_and_of_a_negative_tension(quick_t
     model.w.x.array[model.map_l] = -0.5
     assert model.stability().stable
     model.restore(start)
+
+
+def test_turning_the_mesh_about_the_axis_changes_no_metric(quick_tube):
+    """The chart geometry turned by 37° before meshing gives another mesh of the same surface (the
+    circles' seams move); one radius-control step to r_c = 19 nm on each changes no metric by more
+    than 0.5 % (measured below 0.1 % on the quick mesh, see the assertion messages), and both are
+    stable with the same softest mode."""
+    import dataclasses
+
+    from studies import neck3d
+
+    cfg, model, start = quick_tube
+    turned_cfg = dataclasses.replace(cfg, fem=dataclasses.replace(cfg.fem, mesh_rotation=37.0))
+    turned = neck3d.build_model(turned_cfg)
+    assert turned.solve_at(0.0).converged
+    records = []
+    for m in (model, turned):
+        if m is model:
+            m.restore(start)
+        m.set_control("radius")
+        result = m.solve_at(19.0)
+        assert result.converged, result.reason_name
+        rec = m.record()
+        inertia = m.stability()
+        mode, shape = m.lowest_mode()
+        rec.update(stable=inertia.stable, theta=mode.value, n=shape["mode_number"])
+        records.append(rec)
+    model.restore(start)
+    base, other = records
+    assert other["stable"] and base["stable"] and other["n"] == base["n"] == 1
+    for key in ("line_load_pN_per_nm", "bending_energy_pNnm", "pinch_radius_nm", "axial_force_pN", "theta"):
+        assert other[key] == pytest.approx(base[key], rel=5e-3), (key, base[key], other[key])
 
 
 NECK_QUICK = ["neck3d_tube_quick", "--set", "control.radius_min=19", "--set", "study.compare_axisym=false",
