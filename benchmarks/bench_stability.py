@@ -16,7 +16,8 @@ stability tangent (``fem.stability_shear_scale``), on the quick mesh: at the
 unpinched state and after the study's radius continuation to each
 ``--radius``: negative pivots beyond the constraints, the lowest mode's θ,
 azimuthal number and normal fraction, for each ``--scales``, under pressure
-control (dead load) and radius control (bordered).
+control (dead load) and radius control (bordered); and where s ≥ 0.1 leaves
+negative pivots, the six eigenpairs nearest zero (SLEPc shift-invert).
 
     .venv/bin/python benchmarks/bench_stability.py --meshes 6,1.5 4,1 3,0.75 --radius 17 15.5
 
@@ -129,6 +130,7 @@ def scale_table(radii, scales):
             pass
         begin = radius
         states.append((f"r_c = {radius:g} nm", model.save()))
+    softest = []
     print("| state | s | negative pivots beyond the constraints | lowest θ (pN/nm³) | n | normal fraction | residual "
           "| radius control: negative pivots beyond, θ |")
     print("|---|---|---|---|---|---|---|---|")
@@ -145,6 +147,19 @@ def scale_table(radii, scales):
             print(f"| {name} | {scale:g} | {inertia.excess} | {mode.value:.4e} | {shape['mode_number']} | "
                   f"{shape['normal_fraction']:.3f} | {mode.residual:.1e} | {bordered.excess}, "
                   f"{bordered_mode.value:.4e} |", flush=True)
+            if inertia.excess > 0 and scale >= 0.1:
+                softest.append((name, scale, inertia.excess))
+    print()
+    print("| state | s | negative pivots beyond | the 6 eigenpairs nearest zero (SLEPc): θ (pN/nm³), n, normal fraction |")
+    print("|---|---|---|---|")
+    for name, scale, excess in softest:
+        model.restore(dict(states)[name])
+        model.stability_shear_scale.value = scale
+        model.set_control("pressure")
+        model.stability()
+        modes = model.softest_modes(count=6)
+        listing = "; ".join(f"{m['theta']:.3e}, {m['mode_number']}, {m['normal_fraction']:.2f}" for m in modes)
+        print(f"| {name} | {scale:g} | {excess} | {listing} |", flush=True)
 
 
 if __name__ == "__main__":

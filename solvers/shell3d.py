@@ -575,26 +575,49 @@ class ShellModel:
         azimuthal n = 0..6, normalised to the largest), and the fraction of the mode's squared
         norm in normal motion.
 
-        M = ∫ (δu·n)(δw·n) dA0 weighs the normal motion only (n the current normal): the
-        tangential motions and λ carry no "mass", so they are eliminated (the pencil's finite
-        eigenvalues are those of the tangent's Schur complement on the normal displacement), and
-        θ (pN/nm³) is the energy per squared normal displacement of the softest shape change with
-        the tangential flow that suits it best. The fluid's tangential flows, which only the
-        stabilisation resists, do not appear as spurious soft modes, as long as the tangent is
-        positive on them (it is not below s ≈ 0.01: see :meth:`stability`). The iteration finds
-        the θ nearest zero, which need not be the most negative one when the count says unstable.
+        M = ∫ (δu·n)(δw·n) dA0 weighs the normal motion only (n the current normal; λ carries
+        none), so θ (pN/nm³) is the energy per squared normal displacement: the mostly
+        tangential motions, which only the stabilisation resists, carry little mass and sit far
+        from zero (large |θ|), and the soft end of the spectrum holds the shape changes. (Their
+        mass is small, not zero: a P2 field tangential at every quadrature point is nearly only
+        the zero field, so M does not split the two exactly.) The iteration finds the θ nearest
+        zero, which need not be the most negative one when the count says unstable.
         """
         if self._inertia is None:
             raise RuntimeError("lowest_mode needs a stability() first (its factors)")
+        self._assemble_mass()
+        border = self._radius_constraint()[1] if self.control == "radius" else None
+        mode = self._inertia.lowest_mode(self._mass, border, start=self._mode_start, **kwargs)
+        return mode, self._mode_shape(mode.vector)
+
+    def softest_modes(self, count: int = 6, target: float = -1e-6) -> list:
+        """The ``count`` eigenpairs of the stability tangent (last :meth:`stability`; pressure-control
+        spectrum) nearest ``target`` with the normal mass (:meth:`lowest_mode`), each as a dict:
+        θ (pN/nm³), the dominant azimuthal number n at the ring and its Fourier shares, the normal
+        fraction, and the axial centre z̄ (nm) of the mode's normal motion (where along the
+        surface it lives). SLEPc shift-invert (:meth:`solvers.stability.InertiaCheck.eigenpairs`)."""
+        if self._inertia is None:
+            raise RuntimeError("softest_modes needs a stability() first (its tangent)")
+        self._assemble_mass()
+        out = []
+        for value, vec in self._inertia.eigenpairs(self._mass, count, target):
+            shape = self._mode_shape(vec)
+            vec.destroy()
+            out.append({"theta": value, **shape})
+        return out
+
+    def _assemble_mass(self):
         if self._mass is None:
             self._build_mode_forms()
         self._mass.zeroEntries()
         fem_petsc.assemble_matrix(self._mass, self._mass_form, self.bcs, diagonal=0.0)
         self._mass.assemble()
-        border = self._radius_constraint()[1] if self.control == "radius" else None
-        mode = self._inertia.lowest_mode(self._mass, border, start=self._mode_start, **kwargs)
-        owned = mode.vector.getLocalSize()            # the Vec has no ghosts; the Function's array does
-        self._mode.x.array[:owned] = mode.vector.array_r
+
+    def _mode_shape(self, vec) -> dict:
+        """Shape measures of a mode (a Vec of the unknowns): azimuthal content of its radial part at
+        the ring, normal fraction, axial centre of its normal motion."""
+        owned = vec.getLocalSize()            # the Vec has no ghosts; the Function's array does
+        self._mode.x.array[:owned] = vec.array_r
         self._mode.x.scatter_forward()
         du = self._mode.x.array[self.map_u].reshape(-1, 3)
         p = self._ring_points()
@@ -602,14 +625,15 @@ class ShellModel:
         theta = np.concatenate(self.comm.allgather(np.arctan2(p[:, 1], p[:, 0])))
         coeff = fourier_coefficients(theta, np.concatenate(self.comm.allgather(radial)))
         peak = max(coeff.values()) or 1.0
-        shape = {n: c / peak for n, c in coeff.items()}
-        normal_sq, total_sq = (assemble_scalar(f) for f in self._mode_forms)
-        return mode, {"azimuthal": shape, "mode_number": int(max(shape, key=shape.get)),
-                      "normal_fraction": normal_sq / total_sq if total_sq > 0 else 0.0}
+        shares = {n: c / peak for n, c in coeff.items()}
+        normal_sq, total_sq, z_sq = (assemble_scalar(f) for f in self._mode_forms)
+        return {"azimuthal": shares, "mode_number": int(max(shares, key=shares.get)),
+                "normal_fraction": normal_sq / total_sq if total_sq > 0 else 0.0,
+                "axial_centre_nm": z_sq / normal_sq if normal_sq > 0 else math.nan}
 
     def _build_mode_forms(self):
         """The normal mass ∫ (δu·n)(δw·n) dA0 (assembled per state; zero Dirichlet rows), the inverse
-        iteration's start vector and the mode's normal/total squared norms."""
+        iteration's start vector and the mode's normal, total and z-weighted normal squared norms."""
         u, _ = ufl.split(ufl.TrialFunction(self.W))
         v, _ = ufl.split(ufl.TestFunction(self.W))
         dx = chart_measures(self.chart, 2)[0]
@@ -628,8 +652,10 @@ class ShellModel:
         self._mode.x.array[:] = start
         self._mode_start = compat.petsc_vec(self._mode).copy()
         du, _ = ufl.split(self._mode)
+        z = self.X0[2] + ufl.split(self.w)[0][2]
         self._mode_forms = (compat.form(ufl.dot(du, normal) ** 2 * area0 * dx),
-                            compat.form(ufl.dot(du, du) * area0 * dx))
+                            compat.form(ufl.dot(du, du) * area0 * dx),
+                            compat.form(z * ufl.dot(du, normal) ** 2 * area0 * dx))
 
     def residual_norm(self) -> float:
         """‖F(w)‖ at the current state (Dirichlet rows included)."""

@@ -207,6 +207,44 @@ class InertiaCheck:
             for v in (b, Mx, Ax, gsol):
                 v.destroy()
 
+    def eigenpairs(self, mass, count: int, target: float = 0.0) -> list:
+        """The ``count`` eigenpairs of K v = θ M v on ker B nearest ``target`` (SLEPc, shift-invert on
+        the tangent of the last :meth:`count`; collective), as (θ, Vec) sorted by θ.
+
+        Generalized non-Hermitian solver (M is singular: the multiplier rows, and any motion M does
+        not weigh, have infinite θ, which the shift-invert maps to zero and never returns); MUMPS
+        LU of A − target·M. No border: the pressure-control (dead-load) spectrum.
+        """
+        from slepc4py import SLEPc
+
+        eps = SLEPc.EPS().create(self.matrix.getComm())
+        eps.setOptionsPrefix(self.prefix + "eps_")
+        eps.setOperators(self.matrix, mass)
+        eps.setProblemType(SLEPc.EPS.ProblemType.GNHEP)
+        eps.setDimensions(count, max(2 * count + 1, count + 15))
+        eps.setTarget(target)
+        eps.setWhichEigenpairs(SLEPc.EPS.Which.TARGET_MAGNITUDE)
+        eps.setTolerances(1e-8, 500)
+        st = eps.getST()
+        st.setType(SLEPc.ST.Type.SINVERT)
+        ksp = st.getKSP()
+        ksp.setType("preonly")
+        ksp.getPC().setType("lu")
+        ksp.getPC().setFactorSolverType("mumps")
+        defaults = {"st_mat_mumps_icntl_14": 200}
+        if self.matrix.getComm().size > 1:
+            defaults["st_mat_mumps_icntl_13"] = 1
+        with projected_options(self.prefix + "eps_", defaults):
+            eps.setFromOptions()
+            eps.solve()
+        pairs = []
+        for i in range(min(eps.getConverged(), count)):
+            vec = self.matrix.createVecRight()
+            value = eps.getEigenpair(i, vec)
+            pairs.append((float(value.real), vec))
+        eps.destroy()
+        return sorted(pairs, key=lambda p: p[0])
+
     def destroy(self):
         self.ksp.destroy()
         self.matrix.destroy()

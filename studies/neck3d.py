@@ -177,8 +177,8 @@ def run(cfg, run) -> dict:
         rec.update(step=step, newton_iterations=iterations, relax_iterations=model.relax_iterations,
                    relax_change=model.relax_change, shear_force_norm_pN=model.shear_force_norm(),
                    step_size=step_size, control_value=load, axisym_line_load_pN_per_nm=axi,
-                   line_load_rel_diff=(rec["line_load_pN_per_nm"] / axi - 1.0) if axi and math.isfinite(axi)
-                   else math.nan)
+                   line_load_rel_diff=(rec["line_load_pN_per_nm"] / axi - 1.0)
+                   if step > 0 and axi and math.isfinite(axi) else math.nan)   # no relative error of a zero load
         if k.stability:
             rec.update(stability_columns(model))
         return rec

@@ -139,9 +139,10 @@ def test_stability_count_of_the_unpinched_tube_and_of_a_negative_tension(quick_t
 
 def test_turning_the_mesh_about_the_axis_changes_no_metric(quick_tube):
     """The chart geometry turned by 37° before meshing gives another mesh of the same surface (the
-    circles' seams move); one radius-control step to r_c = 19 nm on each changes no metric by more
-    than 0.5 % (measured below 0.1 % on the quick mesh, see the assertion messages), and both are
-    stable with the same softest mode."""
+    circles' seams move: 5068 cells against 5032); one radius-control step to r_c = 19 nm on each
+    changes no metric by more than the issue's 0.5 % (measured on Debian 12: line load −0.045 %,
+    bending energy −0.002 %, pinch radius +0.014 %, axial force +0.054 %, softest θ −0.015 %), and
+    both are stable with the same softest mode (n = 1)."""
     import dataclasses
 
     from studies import neck3d
