@@ -232,8 +232,6 @@ class InertiaCheck:
         ksp.getPC().setType("lu")
         ksp.getPC().setFactorSolverType("mumps")
         defaults = {"st_mat_mumps_icntl_14": 200}
-        if self.matrix.getComm().size > 1:
-            defaults["st_mat_mumps_icntl_13"] = 1
         with projected_options(self.prefix + "eps_", defaults):
             eps.setFromOptions()
             eps.solve()
