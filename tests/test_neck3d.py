@@ -111,7 +111,9 @@ def test_stability_count_of_the_unpinched_tube_and_of_a_negative_tension(quick_t
     The unpinched tube is a stable equilibrium: the tangent has exactly as many negative pivots as
     tension rows (λ dofs), plus one under radius control (the bordered constraint). Its lowest
     constrained mode is the sideways (n = 1) bending of the clamped tube, a translation-like motion
-    of the cross-sections: half normal, half tangential (normal fraction 0.503 measured), θ > 0.
+    of the cross-sections: half normal, half tangential (normal fraction 0.503 measured), θ > 0,
+    a nearly degenerate pair (measured by SLEPc 6.40987e-3 and 6.41113e-3 pN/nm³; the inverse
+    iteration, which mixes the two, 6.41048e-3).
     With the tension made strongly negative (λ = −2 pN/nm everywhere, ten times the tension's
     magnitude, compressive) the surface has energy-lowering area-preserving motions:
     measured 3 negative pivots beyond the constraints. λ = −0.5 pN/nm is still held by the bending
@@ -124,6 +126,11 @@ def test_stability_count_of_the_unpinched_tube_and_of_a_negative_tension(quick_t
     mode, shape = model.lowest_mode()
     assert mode.value > 0 and mode.residual < 1e-3
     assert shape["mode_number"] == 1 and shape["normal_fraction"] == pytest.approx(0.5, abs=0.02)
+    # SLEPc's shift-invert finds the same softest pair (cos and sin), independently of the inverse iteration
+    pair = model.softest_modes(count=2)
+    assert [m["mode_number"] for m in pair] == [1, 1]
+    for m in pair:
+        assert m["theta"] == pytest.approx(mode.value, rel=1e-3)
     model.set_control("radius")
     bordered = model.stability()
     assert bordered.stable and bordered.expected == inertia.expected + 1
