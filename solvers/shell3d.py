@@ -304,7 +304,11 @@ class ShellModel:
             n = kin.normal
             v_t = v_u - ufl.dot(v_u, n) * n
             projected = ufl.as_vector([v_t[0], v_t[1], v_t[2], v[3]])
-            residual += ufl.replace(ufl.derivative(shear_energy, self.w, v), {v: projected})
+            stab_residual = ufl.replace(ufl.derivative(shear_energy, self.w, v), {v: projected})
+            residual += stab_residual
+        else:
+            stab_residual = ufl.derivative(shear_energy, self.w, v)
+        self._stab_residual = stab_residual      # a cell integral: the stability tangent swaps it (stability())
         work = self.collar.virtual_work(kin, ref, v_u, dx)
         if work is not None:
             residual += work
@@ -553,12 +557,15 @@ class ShellModel:
             raise ValueError("the inertia test needs a conservative collar (collar.direction = 'radial'); "
                              "the normal collar is a follower load with a non-symmetric tangent")
         if self._inertia is None:
-            # the physics without the stabilisation, plus the full shear scaled by stability_shear_scale
-            physics = self.energy if self.tangential_shear else self.energy - self._shear_energy
-            total = physics + self.stability_shear_scale * self._shear_energy
-            hessian = compat.form(ufl.derivative(ufl.derivative(total, self.w, ufl.TestFunction(self.W)),
-                                                 self.w, ufl.TrialFunction(self.W)))
-            self._inertia = InertiaCheck(hessian, self.bcs, self.V_l.dofmap.index_map.size_global, self.comm,
+            # Hess(physics) + s Hess(shear) = J − D(stabilisation's residual) + s Hess(shear): the solve's
+            # Jacobian plus a cell-integral correction (cheap to compile: the interior-facet terms, which
+            # cost most of the JIT, are the Jacobian's own)
+            v, dw = ufl.TestFunction(self.W), ufl.TrialFunction(self.W)
+            correction = (self.stability_shear_scale
+                          * ufl.derivative(ufl.derivative(self._shear_energy, self.w, v), self.w, dw)
+                          - ufl.derivative(self._stab_residual, self.w, dw))
+            self._inertia = InertiaCheck([self.jacobian_form, compat.form(correction)], self.bcs,
+                                         self.V_l.dofmap.index_map.size_global, self.comm,
                                          prefix=PETSC_PREFIX + "stability_")
         saved = self.X_shear.x.array.copy()
         self.accept()

@@ -104,19 +104,22 @@ class InertiaCheck:
 
     Parameters
     ----------
-    hessian_form : compiled bilinear form of the Lagrangian's Hessian (symmetric).
+    hessian_form : compiled bilinear form of the Lagrangian's Hessian (symmetric), or a list of
+        forms whose sum it is (each assembled in its own sparsity and added to the first).
     bcs : Dirichlet conditions of the problem (identity rows and columns).
     constraint_rows : global number of constraint rows of the saddle point (the multiplier dofs).
     prefix : PETSc options prefix (``-<prefix>pc_factor_mat_solver_type`` etc. override the defaults).
     """
 
     def __init__(self, hessian_form, bcs, constraint_rows: int, comm, prefix: str = "stability_"):
-        self.form = hessian_form
+        self.forms = list(hessian_form) if isinstance(hessian_form, (list, tuple)) else [hessian_form]
         self.bcs = bcs
         self.constraint_rows = int(constraint_rows)
         self.prefix = prefix
         self.defaults = _default_options(comm.size > 1)
-        self.matrix = fem_petsc.create_matrix(hessian_form)
+        self.matrix = fem_petsc.create_matrix(self.forms[0])
+        self._extra = [fem_petsc.create_matrix(form) for form in self.forms[1:]]
+        self._merged = False
         self.ksp = PETSc.KSP().create(comm)
         self.ksp.setOptionsPrefix(prefix)
         with projected_options(prefix, self.defaults):
@@ -131,8 +134,16 @@ class InertiaCheck:
         """
         A = self.matrix
         A.zeroEntries()
-        fem_petsc.assemble_matrix(A, self.form, self.bcs)
+        fem_petsc.assemble_matrix(A, self.forms[0], self.bcs)
         A.assemble()
+        for form, extra in zip(self.forms[1:], self._extra):   # each in its own sparsity, then added
+            extra.zeroEntries()
+            fem_petsc.assemble_matrix(extra, form, self.bcs, diagonal=0.0)
+            extra.assemble()
+            # the first sum makes A's sparsity the union (kept by zeroEntries): a subset afterwards
+            A.axpy(1.0, extra, structure=PETSc.Mat.Structure.SUBSET_NONZERO_PATTERN if self._merged
+                   else PETSc.Mat.Structure.DIFFERENT_NONZERO_PATTERN)
+        self._merged = True
         A.setOption(PETSc.Mat.Option.SYMMETRIC, True)
         with projected_options(self.prefix, self.defaults):
             self.ksp.setFromOptions()
@@ -246,5 +257,7 @@ class InertiaCheck:
     def destroy(self):
         self.ksp.destroy()
         self.matrix.destroy()
+        for extra in self._extra:
+            extra.destroy()
         if self._solution is not None:
             self._solution.destroy()
