@@ -16,8 +16,10 @@ with ``tension = "area"`` and the collar as a band in the area coordinate
 
 Outputs: ``series_3d.csv`` (one row per converged step: line load, collar and
 pinch radius, constriction, ovality, energies, axial force, area error,
-element quality, Newton iterations, step size, and the axisymmetric line load
-at the same collar radius with the relative difference), ``series_axisym.csv``,
+element quality, Newton iterations, step size, the axisymmetric line load
+at the same collar radius with the relative difference, and with
+``control.stability`` the inertia verdict and the softest mode of the state:
+:func:`stability_columns`), ``series_axisym.csv``,
 ``fields/neck3d.xdmf`` + ``.h5`` (time = constriction, nm), ``summary.json``,
 figures.
 """
