@@ -181,7 +181,7 @@ def ring_annulus_chart(inner_radius: float, outer_radius: float, size, rings=(),
     annulus, _ = occ.cut([(2, outer)], [(2, hole)])
     circles = [(1, occ.addCircle(0, 0, 0, r)) for r in rings]
     if circles:
-        annulus, _ = occ.fragment(annulus, circles)
+        occ.fragment(annulus, circles)
     if rotation:
         occ.rotate(occ.getEntities(2), 0, 0, 0, 0, 0, 1, float(rotation))
     occ.synchronize()

@@ -115,9 +115,9 @@ def stability_columns(model) -> dict:
     """The stability of the model's current state under its control (series columns).
 
     ``negative_excess``: negative pivots of the tangent beyond its constraint rows (0: stable);
-    ``stable`` 1/0; the constrained eigenvalue nearest zero (pN/nm³, M the reference-area mass
-    matrix), its mode's dominant azimuthal number at the collar ring and its fraction of normal
-    motion, and the inverse iteration's relative residual.
+    ``stable`` 1/0; the constrained eigenvalue nearest zero (pN/nm³, M the normal mass of
+    :meth:`solvers.shell3d.ShellModel.lowest_mode`), its mode's dominant azimuthal number at the
+    collar ring and its fraction of normal motion, and the inverse iteration's relative residual.
     """
     inertia = model.stability()
     mode, shape = model.lowest_mode(max_it=40)
