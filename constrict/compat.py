@@ -154,3 +154,9 @@ def versions() -> dict[str, str]:
     except ImportError:  # pragma: no cover
         out["gmsh"] = "missing"
     return out
+
+
+def interpolation_points(V):
+    """The reference interpolation points of V's element (a method from dolfinx 0.7 on, a property before)."""
+    pts = V.element.interpolation_points
+    return pts() if callable(pts) else pts

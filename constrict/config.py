@@ -599,12 +599,14 @@ class Neck3dGeometrySection:
 
 @dataclass(frozen=True)
 class Neck3dCollarSection:
-    """The collar: a material tanh band of pressure in the reference arc length (weakforms.collar)."""
+    """The collar: a tanh band of pressure (weakforms.collar), material in the reference arc length
+    (fem.formulation = "lagrangian") or in the current height z ("ale")."""
 
     height: float = param(1.0, type=float, units="nm", gt=0.0, le=HOLE_MAX, doc="band height h (line load = pressure × h)")
     edge_width: float = param(0.25, type=float, units="nm", gt=0.0, le=HOLE_MAX, doc="tanh edge width w")
     position: float = param(50.0, type=float, units="nm", gt=0.0, le=LENGTH_MAX,
-                            doc="reference arc length of the collar centre from the first (bottom) edge")
+                            doc="collar centre: reference arc length from the first (bottom) edge "
+                                "(\"lagrangian\") or height z (\"ale\"); the same on the tube")
     direction: str = param("radial", type=str, choices=("radial", "normal"),
                            doc='"radial" (the study\'s code; conservative) or "normal" (follower pressure)')
 
@@ -645,6 +647,15 @@ class Neck3dFemSection:
                                  doc="turn the chart geometry about the axis before meshing (another mesh "
                                      "of the same surface; a check of mesh orientation)")
     penalty_alpha: float = param(8.0, type=float, gt=0.0, le=1e3, doc="C0 interior-penalty α")
+    formulation: str = param("lagrangian", type=str, choices=("lagrangian", "ale"),
+                             doc='"lagrangian": the mesh is the material (area multiplier λ, shear '
+                                 'stabilisation; solvers/shell3d.py); "ale": the mesh moves tangentially by its own '
+                                 'equation, tension σ uniform, a normal collar band in the current height '
+                                 '(solvers/ale3d.py; needs collar.direction = "normal")')
+    mesh_stiffness: float = param(1.0, type=float, units="pN/nm", gt=0.0, le=1e3,
+                                  doc='"ale": scale k of the mesh equation (does not enter the physics)')
+    tangential_stiffness: float = param(1.0, type=float, units="pN/nm³", gt=0.0, le=1e3,
+                                        doc='"ale": penalty k_t on tangential motion in the stability tangent')
     shear_modulus: float = param(1.0, type=float, units="pN/nm", ge=0.0, le=TENSION_MAX,
                                  doc="μ0 of the shear stabilisation (updated reference: the last converged state)")
     shear_projection: str = param("tangential", type=str, choices=("tangential", "none"),
@@ -691,9 +702,14 @@ class Neck3dConfig:
             raise ConfigError(f"control.max_step = {k.max_step:g} must be >= control.initial_step = {k.initial_step:g}")
         if f.collar_mesh_size > f.mesh_size:
             raise ConfigError(f"fem.collar_mesh_size = {f.collar_mesh_size:g} must be <= fem.mesh_size = {f.mesh_size:g} (nm)")
-        if k.stability and c.direction != "radial":
+        if f.formulation == "ale" and c.direction != "normal":
+            raise ConfigError(f'fem.formulation = "ale" needs collar.direction = "normal" (got "{c.direction}": a '
+                              "radial band has a tangential part, which a fluid with a uniform tension cannot carry "
+                              'in a buckled state); set collar.direction = "normal"')
+        if k.stability and c.direction != "radial" and f.formulation == "lagrangian":
             raise ConfigError(f'control.stability = true needs collar.direction = "radial" (got "{c.direction}": a '
-                              "follower load, whose tangent is not symmetric); set control.stability = false")
+                              "follower load, whose tangent is not symmetric); set control.stability = false, or "
+                              'fem.formulation = "ale" (its normal band is conservative)')
         # cells ≈ area / (0.43 h²): refuse meshes that would not fit in memory
         cells = 2 * math.pi * g.radius * g.tube_length / (0.43 * f.mesh_size ** 2) + \
             2 * math.pi * g.radius * 2 * (f.collar_refine_width + 5.0) / (0.43 * f.collar_mesh_size ** 2)

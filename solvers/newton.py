@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -159,7 +160,12 @@ class NewtonSolver:
         """Solve from the current value of ``w``; ``w`` holds the last iterate afterwards."""
         compat.petsc_vec(self.w).copy(self._x)
         with self.project_defaults():
-            self.snes.solve(None, self._x)
+            try:
+                self.snes.solve(None, self._x)
+            except PETSc.Error as exc:           # e.g. MUMPS: a singular or failed factorization
+                self._sync(self._x)
+                return NewtonResult(False, self.snes.getIterationNumber(), -3, math.nan,
+                                    failure=f"Newton: linear solve failed (PETSc error {exc.ierr})")
         self._sync(self._x)
         reason = self.snes.getConvergedReason()
         result = NewtonResult(reason > 0, self.snes.getIterationNumber(), reason,
@@ -278,8 +284,12 @@ class BorderedNewton:
                 self._load.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
                 self._load.array[self._bc_dofs[self._bc_dofs < self._load.getLocalSize()]] = 0.0
                 ksp.setOperators(nt.matrix)
-                ksp.solve(nt.vector, self._a)
-                ksp.solve(self._load, self._b)
+                try:
+                    ksp.solve(nt.vector, self._a)
+                    ksp.solve(self._load, self._b)
+                except PETSc.Error as exc:       # e.g. MUMPS: a singular or failed factorization
+                    return NewtonResult(False, it, -3, norm,
+                                        failure=f"bordered Newton: linear solve failed (PETSc error {exc.ierr})")
                 if ksp.getConvergedReason() < 0:
                     return NewtonResult(False, it, ksp.getConvergedReason(), norm,
                                         failure=f"bordered Newton: linear solve failed ({ksp.getConvergedReason()})")
@@ -322,3 +332,4 @@ class BorderedNewton:
     def destroy(self):
         for v in (self._load, self._a, self._b):
             v.destroy()
+

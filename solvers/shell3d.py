@@ -217,12 +217,7 @@ class ShellModel:
         self.relax_change = 0.0
         self.tangential_shear = fem_options.shear_projection == "tangential"
         self.relax_iterations = 0
-        elem_u = compat.lagrange_element(mesh, 2, (3,))
-        elem_l = compat.lagrange_element(mesh, 1)
-        self.W = compat.dolfinx_space(mesh, compat.mixed_element([elem_u, elem_l]))
-        self.V_u, map_u = self.W.sub(0).collapse()
-        self.V_l, map_l = self.W.sub(1).collapse()
-        self.map_u, self.map_l = np.asarray(map_u), np.asarray(map_l)
+        self._build_spaces()
         self.X0 = fem.Function(self.V_u)
         self.X0.interpolate(embedding)
         self.X_shear = fem.Function(self.V_u)
@@ -235,19 +230,19 @@ class ShellModel:
         self.w = fem.Function(self.W)
         sigma = float(membrane.sigma if initial_tension is None else initial_tension)
         self.w.x.array[self.map_l] = sigma
+        self.sigma = sigma
 
         const = lambda v: fem.Constant(mesh, PETSc.ScalarType(v))  # noqa: E731
         self.params = hf.HelfrichParameters(
             kappa=const(membrane.kappa), kappa_gauss=const(membrane.kappa_gauss),
             c0=const(membrane.spontaneous_curvature), shear=const(fem_options.shear_modulus),
             alpha=const(fem_options.penalty_alpha))
-        self.collar = CollarLoad(mesh, self.m0, **collar)
+        self.collar = self._make_collar(collar)
         self._build_forms(fem_options.quadrature_degree)
         self._build_bcs()
         self._build_ring()
         opts = default_options(fem_options.newton_rtol, fem_options.newton_atol, fem_options.newton_max_it)
-        self.newton = NewtonSolver(self.residual_form, self.jacobian_form, self.w, self.bcs,
-                                   prefix=PETSC_PREFIX, options=opts)
+        self.newton = self._make_newton(opts)
         self.bordered = BorderedNewton(self.newton, self.collar.pressure, self.load_form,
                                        self._radius_constraint, ctol=1e-9 * max(1.0, self.ring_radius()),
                                        fixed_dofs=self.fixed_dofs)
@@ -262,6 +257,32 @@ class ShellModel:
         log.info("3D shell: %d cells, %d dofs", mesh.topology.index_map(2).size_global, self.num_dofs)
 
     # ------------------------------------------------------------------ forms
+    def _build_spaces(self):
+        """W = [P2]³ × P1 (u, λ), and the collapsed spaces with their maps into W."""
+        elem_u = compat.lagrange_element(self.mesh, 2, (3,))
+        elem_l = compat.lagrange_element(self.mesh, 1)
+        self.W = compat.dolfinx_space(self.mesh, compat.mixed_element([elem_u, elem_l]))
+        self.V_u, map_u = self.W.sub(0).collapse()
+        self.V_l, map_l = self.W.sub(1).collapse()
+        self.map_u, self.map_l = np.asarray(map_u), np.asarray(map_l)
+
+    def _make_newton(self, options: dict):
+        return NewtonSolver(self.residual_form, self.jacobian_form, self.w, self.bcs, prefix=PETSC_PREFIX,
+                            options=options)
+
+    def _make_collar(self, collar: dict):
+        """The collar band, material: in the reference meridian coordinate m0."""
+        return CollarLoad(self.mesh, self.m0, **collar)
+
+    @staticmethod
+    def _displacement(f):
+        """The displacement part of a function, test or trial function of W (UFL)."""
+        return ufl.split(f)[0]
+
+    def _displacement_space(self):
+        """The space whose sub(comp) are the displacement components (for the Dirichlet conditions)."""
+        return self.W.sub(0)
+
     def _build_forms(self, quadrature_degree: int):
         mesh = self.mesh
         dx, dS, ds = chart_measures(self.chart, quadrature_degree)
@@ -319,6 +340,7 @@ class ShellModel:
         self.energy = energy
         self._shear_energy = shear_energy
         self.residual_form = compat.form(residual)
+        self.reaction_form = self.residual_form     # ∂Π/∂u: its edge rows are the reactions
         self.jacobian_form = compat.form(ufl.derivative(residual, self.w, ufl.TrialFunction(self.W)))
         self.load_form = compat.form(load)
         self.scalar_forms = {
@@ -332,7 +354,7 @@ class ShellModel:
 
     def _build_bcs(self):
         fdim = self.mesh.topology.dim - 1
-        sub = self.W.sub(0)
+        sub = self._displacement_space()
         zero = PETSc.ScalarType(0.0)
         bcs, fixed = [], []
         for tag, cond in self.edges.items():
@@ -418,7 +440,7 @@ class ShellModel:
         """Axial force on the INNER edge (pN): Σ ∂Π/∂u_z over its z-dofs (all processes)."""
         from mpi4py import MPI
 
-        b = fem_petsc.assemble_vector(self.residual_form)
+        b = fem_petsc.assemble_vector(self.reaction_form)
         b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
         local = float(np.sum(b.array[self._top_z]))
         b.destroy()
@@ -641,11 +663,11 @@ class ShellModel:
     def _build_mode_forms(self):
         """The normal mass ∫ (δu·n)(δw·n) dA0 (assembled per state; zero Dirichlet rows), the inverse
         iteration's start vector and the mode's normal, total and z-weighted normal squared norms."""
-        u, _ = ufl.split(ufl.TrialFunction(self.W))
-        v, _ = ufl.split(ufl.TestFunction(self.W))
+        u = self._displacement(ufl.TrialFunction(self.W))
+        v = self._displacement(ufl.TestFunction(self.W))
         dx = chart_measures(self.chart, 2)[0]
         area0 = hf.kinematics(self.X0).area_density
-        normal = hf.kinematics(self.X0 + ufl.split(self.w)[0]).normal
+        normal = hf.kinematics(self.X0 + self._displacement(self.w)).normal
         self._mass_form = compat.form(ufl.dot(u, normal) * ufl.dot(v, normal) * area0 * dx)
         self._mass = fem_petsc.create_matrix(self._mass_form)
         self._mode = fem.Function(self.W)
@@ -658,8 +680,8 @@ class ShellModel:
                                              for n in range(7))
         self._mode.x.array[:] = start
         self._mode_start = compat.petsc_vec(self._mode).copy()
-        du, _ = ufl.split(self._mode)
-        z = self.X0[2] + ufl.split(self.w)[0][2]
+        du = self._displacement(self._mode)
+        z = self.X0[2] + self._displacement(self.w)[2]
         self._mode_forms = (compat.form(ufl.dot(du, normal) ** 2 * area0 * dx),
                             compat.form(ufl.dot(du, du) * area0 * dx),
                             compat.form(z * ufl.dot(du, normal) ** 2 * area0 * dx))

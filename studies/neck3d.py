@@ -70,16 +70,29 @@ def build_model(cfg, comm=None):
     edges = {charts.INNER: shell3d.EdgeCondition(), charts.OUTER: shell3d.EdgeCondition()}
     collar = dict(position=c.position, width=c.height, edge_width=c.edge_width, direction=c.direction,
                   nominal_height=c.height)
+    if cfg.fem.formulation == "ale":
+        from solvers import ale3d
+
+        return ale3d.AleShellModel(chart, profile.embedding(), profile.coordinate(), cfg.membrane, cfg.fem, edges,
+                                   collar, comm=comm, mesh_stiffness=cfg.fem.mesh_stiffness,
+                                   tangential_stiffness=cfg.fem.tangential_stiffness)
     return shell3d.ShellModel(chart, profile.embedding(), profile.coordinate(), cfg.membrane, cfg.fem,
                               edges, collar, comm=comm)
 
 
 def axisym_setup(cfg):
-    """The axisymmetric problem identical to the 3D one: area fixed, the collar band in the area
-    coordinate (2πR × the 3D band in reference arc length)."""
+    """The axisymmetric problem identical to the 3D one. Lagrangian: area fixed, the collar band in the
+    area coordinate (2πR × the 3D band in reference arc length). ALE: the tension reservoir λ = σ, the
+    normal band in the height z."""
     from solvers.axisym_neck import Collar, NeckSetup
 
     g, c, m = cfg.geometry, cfg.collar, cfg.membrane
+    if cfg.fem.formulation == "ale":
+        collar = Collar(height=c.height, position=c.position, measure="height", edge_width=c.edge_width,
+                        direction="normal", side="centred")
+        return NeckSetup(case="tube", kappa=m.kappa, sigma=m.sigma, radius=g.radius, length=g.tube_length,
+                         tension="reservoir", collar=collar, spontaneous_curvature=m.spontaneous_curvature,
+                         kappa_gauss=m.kappa_gauss)
     circumference = 2.0 * math.pi * g.radius
     collar = Collar(height=circumference * c.height, position=circumference * c.position, measure="area",
                     edge_width=circumference * c.edge_width, direction=c.direction, side="centred")

@@ -267,6 +267,18 @@ def test_neck3d_stability_needs_the_conservative_collar():
     refused with the key and the way out; with it off the config loads."""
     message = _error(['collar.direction="normal"'], name="neck3d_tube_quick")
     assert message == ('control.stability = true needs collar.direction = "radial" (got "normal": a follower load, '
-                       'whose tangent is not symmetric); set control.stability = false')
+                       'whose tangent is not symmetric); set control.stability = false, or fem.formulation = "ale" '
+                       '(its normal band is conservative)')
     cfg = load_config("neck3d_tube_quick", ['collar.direction="normal"', "control.stability=false"])
     assert cfg.collar.direction == "normal" and not cfg.control.stability
+
+
+def test_neck3d_ale_needs_the_normal_collar():
+    """The ALE formulation carries no tangential load (uniform tension): a radial collar is refused with
+    the key and the way out; the normal one loads, with the stability test on."""
+    message = _error(['fem.formulation="ale"'], name="neck3d_tube_quick")
+    assert message == ('fem.formulation = "ale" needs collar.direction = "normal" (got "radial": a radial band has '
+                       'a tangential part, which a fluid with a uniform tension cannot carry in a buckled state); '
+                       'set collar.direction = "normal"')
+    cfg = load_config("neck3d_tube_quick", ['fem.formulation="ale"', 'collar.direction="normal"'])
+    assert cfg.fem.formulation == "ale" and cfg.control.stability

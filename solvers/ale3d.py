@@ -1,0 +1,284 @@
+"""The 3D fluid shell in arbitrary Lagrangian–Eulerian (ALE) statics: the mesh is not the material.
+
+Why (benchmarks/neck3d.md, "Why the quick run stops at 15.5 nm"): on a
+Lagrangian mesh of a fluid membrane the area-preserving flows are zero-energy
+motions that only a shear stabilisation holds; its bias (+12 % line load
+without relaxation), the creep its relaxation lets through (Newton stalls at
+a collar radius of 15.5 nm), the tangential modes it leaves in the stability
+count (benchmarks/stability.md) and the 100:1 elements a tenfold-narrowed
+material neck would need all come from asking the mesh to follow the
+material.  In statics a fluid membrane's equilibrium is a condition on its
+*shape* only, so here the unknown u ∈ [P2]³ carries two equations per node,
+split along a transversal field N̂ (the unit normal of the last converged
+state, L2-projected onto [P2]³, unit at the nodes, frozen during a solve):
+
+    physics, tested along N̂:  D Π[(v·N̂) N̂] = 0,
+    mesh, tested across N̂:    k ∫ ∇_ξX : ∇_ξ(v − (v·N̂) N̂) dξ = 0        ∀ v,
+
+with the physical potential (uniform tension σ: the "reservoir" of the
+axisymmetric model; the collar force has no tangential part, so the tangential
+balance ∇_s λ = −f_t of a fluid gives λ ≡ σ)
+
+    Π(u) = ∫ [W(H, K) + σ] dA + Π_IP + Π_edges + P V_c,
+    V_c  = ∫ ½ φ(z) (x n_x + y n_y) dA = ∫_Ω φ(z) dV,
+
+Ω the region inside the tube between its (fixed, flat) end sections.  δV_c =
+∫ φ(z) n·δx dA, so P V_c is the potential of the collar force −Pφ(z) n per
+*current* area: a band in the current height z, along the normal (the
+axisymmetric collar of measure "height", direction "normal").  It is
+conservative, so the Hessian of Π is symmetric.
+
+The test direction must follow the normal inside each element: the discrete
+physics residual has a tangential part (P2 is not reparametrisation-
+invariant; the interior-penalty consistency term −{M}θ is first-order
+sensitive to tangential node motion), and a constant direction per node,
+which the normal leaves by O(hκ) over the node's support, mixes a fraction of
+it into the shape equation. Measured on the quick mesh (unpinched collar
+radius, exact 20 nm): 20.03 nm tested as here, 20.13 nm with every term
+tested along the nodal N̂ (a nodal projector applied to the assembled
+residual), 20.09 nm with only the edge terms so. The price is the compile:
+the Jacobian of (v·N̂)N̂-tested edge terms takes 519 s at -O1 (168 s at -O0,
+with kernels 4× slower), against 163 s for the whole Lagrangian model.
+
+The mesh equation makes the chart map X(ξ) harmonic in the tangent plane:
+the Dirichlet energy ½∫|∇_ξX|² dξ ≥ area, with equality for conformal
+maps, so the mesh stays as close to conformal (isotropic elements) as the
+fixed chart allows.  N̂ only has to be transversal: Π is invariant under
+reparametrisation, so its residual has no tangential part in the continuum
+and testing it along N̂ imposes the shape equation wherever n·N̂ ≠ 0; the
+residual does not depend on u through N̂, so the Jacobian is exact and
+Newton quadratic.
+
+Stability: the Hessian of Π (symmetric: a conservative load) plus a penalty
+k_t ∫ |δu − (δu·n)n|² dA on tangential motion, which lifts the mesh's
+zero-energy reparametrisations (and the tangential modes the C0 interior
+penalty makes slightly indefinite) and leaves normal modes alone: no area
+constraint ties a normal motion to a tangential one here.  Stable when the
+factorization has no negative pivot (one under radius control, the bordered
+constraint).
+"""
+from __future__ import annotations
+
+import logging
+import math
+
+import numpy as np
+import ufl
+import dolfinx.fem as fem
+import dolfinx.fem.petsc as fem_petsc
+from petsc4py import PETSc
+
+from constrict import compat
+from solvers.newton import assemble_scalar
+from solvers.shell3d import PETSC_PREFIX, ShellModel, chart_measures, element_sizes, shell_surface
+from weakforms import collar as collar_band
+from weakforms import helfrich as hf
+
+log = logging.getLogger(__name__)
+
+__all__ = ["SpatialCollar", "AleShellModel"]
+
+
+class SpatialCollar:
+    """The collar band in the current height: force −P φ(z − z_c) n per current area (pN/nm²).
+
+    ``position`` z_c (nm), ``width`` h and ``edge_width`` w of :func:`weakforms.collar.band_ufl`
+    (∫φ dz = h, so a straight tube takes the line load P·h).  Potential P V_c
+    (module docstring); ``direction`` is always "normal".
+    """
+
+    direction = "normal"
+
+    def __init__(self, mesh, position: float, width: float, edge_width: float, side: str = "centred",
+                 nominal_height: float = 1.0, direction: str = "normal"):
+        if direction != "normal":
+            raise ValueError(f"the ALE collar pushes along the normal (direction 'normal'), got {direction!r}")
+        const = lambda v: fem.Constant(mesh, PETSc.ScalarType(v))  # noqa: E731
+        self.pressure = const(0.0)
+        self.position = const(position)
+        self.width = const(width)
+        self.edge_width = const(edge_width)
+        self.side = side
+        self.nominal_height = float(nominal_height)
+
+    def update(self, pressure: float):
+        self.pressure.value = pressure
+
+    @property
+    def line_load(self) -> float:
+        """P·h (pN/nm)."""
+        return float(self.pressure.value) * self.nominal_height
+
+    def density(self, x):
+        """φ(z − z_c) at the current position x (UFL)."""
+        return collar_band.band_ufl(x[2] - self.position, self.width, self.edge_width, self.side)
+
+    def energy(self, x, kin, dx, pressure=None):
+        """P V_c = P ∫ ½ φ(z) (x n_x + y n_y) dA, per chart area (n dA/dξ = a1 × a2)."""
+        P = self.pressure if pressure is None else pressure
+        c = kin.normal * kin.area_density
+        return P * 0.5 * self.density(x) * (x[0] * c[0] + x[1] * c[1]) * dx
+
+
+class AleShellModel(ShellModel):
+    """:class:`solvers.shell3d.ShellModel` in ALE statics (module docstring): u ∈ [P2]³ only,
+    tension σ uniform, the collar a :class:`SpatialCollar`.
+
+    ``mesh_stiffness`` k (pN/nm) scales the mesh equation; it does not enter the
+    physics.  ``tangential_stiffness`` k_t (pN/nm³) is the stability penalty.
+    The collar dict's ``position`` is the band's height z_c (nm).
+    """
+
+    def __init__(self, chart, embedding, coordinate, membrane, fem_options, edges: dict, collar: dict,
+                 comm=None, mesh_stiffness: float = 1.0, tangential_stiffness: float = 1.0):
+        self._mesh_stiffness = float(mesh_stiffness)
+        self._tangential_stiffness = float(tangential_stiffness)
+        super().__init__(chart, embedding, coordinate, membrane, fem_options, edges, collar, comm=comm)
+        self.relax_passes = 0           # nothing to relax: no shear stabilisation
+        self.accept()
+
+    # ------------------------------------------------------------------ parts
+    def _build_spaces(self):
+        self.W = self.V_u = compat.lagrange_space(self.mesh, 2, (3,))
+        self.V_l = compat.lagrange_space(self.mesh, 1)      # output only: the (uniform) tension
+        n_local = (self.V_u.dofmap.index_map.size_local + self.V_u.dofmap.index_map.num_ghosts) * 3
+        self.map_u = np.arange(n_local)
+        self.map_l = np.zeros(0, dtype=np.int64)
+
+    def _make_collar(self, collar: dict):
+        return SpatialCollar(self.mesh, **collar)
+
+    @staticmethod
+    def _displacement(f):
+        return f
+
+    def _displacement_space(self):
+        return self.W
+
+    def _build_forms(self, quadrature_degree: int):
+        mesh = self.mesh
+        dx, dS, ds = chart_measures(self.chart, quadrature_degree)
+        self._dx = dx
+        u = self.w
+        x = self.X0 + u
+        kin = hf.kinematics(x)
+        ref = hf.kinematics(self.X0)
+        p = self.params
+        nu = ufl.FacetNormal(mesh)
+        h_cell, h_edge = element_sizes(mesh, ref)
+        const = lambda v: fem.Constant(mesh, PETSc.ScalarType(v))  # noqa: E731
+        self.tension = const(self.sigma)
+        self.mesh_stiffness = const(self._mesh_stiffness)
+        self.tangential_stiffness = const(self._tangential_stiffness)
+
+        energy = (hf.helfrich_density(kin, p) + self.tension) * kin.area_density * dx
+        energy += hf.interior_penalty_terms(hf.restricted(kin, "+"), hf.restricted(kin, "-"),
+                                            nu("+"), nu("-"), p, h_edge) * dS
+        held = [tag for tag, cond in self.edges.items() if cond.hold_normal]
+        if held:
+            energy += hf.rotation_condition_terms(kin, nu, ref.normal, p, h_cell) * ds(tuple(held))
+        energy += self.collar.energy(x, kin, dx)
+
+        # the splitting field N̂: the normal of the last converged state, L2-projected onto [P2]³
+        # (M N = ∫ n·φ dA, CG on the mass matrix of the current surface) and made unit at the nodes
+        self.N = fem.Function(self.V_u)
+        dn, vn = ufl.TrialFunction(self.V_u), ufl.TestFunction(self.V_u)
+        self._normal_mass_form = compat.form(ufl.inner(dn, vn) * kin.area_density * dx, optimize=False)
+        self._normal_mass = fem_petsc.assemble_matrix(self._normal_mass_form)
+        self._normal_mass.assemble()
+        self._normal_rhs = compat.form(ufl.inner(kin.normal, vn) * kin.area_density * dx, optimize=False)
+        self._normal_ksp = PETSc.KSP().create(mesh.comm)
+        self._normal_ksp.setType("cg")
+        self._normal_ksp.getPC().setType("jacobi")
+        self._normal_ksp.setTolerances(rtol=1e-10, max_it=2000)
+        v, du = ufl.TestFunction(self.V_u), ufl.TrialFunction(self.V_u)
+        N = self.N
+        v_n = ufl.dot(v, N) * N
+        physics = ufl.derivative(energy, self.w, v)
+        residual = (ufl.replace(physics, {v: v_n})
+                    + self.mesh_stiffness * ufl.inner(ufl.grad(x), ufl.grad(v - v_n)) * dx)
+        unit = const(1.0)
+        self.energy = energy
+        self._kinematics = kin
+        self.residual_form = compat.form(residual)
+        self.jacobian_form = compat.form(ufl.derivative(residual, self.w, du))
+        self.reaction_form = compat.form(physics)       # ∂Π/∂u: the edge reactions (axial force)
+        self._hessian = ufl.derivative(physics, self.w, du)   # compiled by stability() only
+        self.load_form = compat.form(ufl.replace(ufl.derivative(self.collar.energy(x, kin, dx, unit), self.w, v),
+                                                 {v: v_n}))
+        self.scalar_forms = {
+            "bending": compat.form(hf.bending_energy(kin, p, dx)),
+            "area": compat.form(kin.area_density * dx),
+            "collar_volume": compat.form(self.collar.energy(x, kin, dx, unit)),
+        }
+        self.V_dg0 = compat.dg0_space(mesh)
+        q = ufl.TestFunction(self.V_dg0)
+        self._cell_H = compat.form(kin.mean_curvature * kin.area_density * q * dx)
+        self._cell_A = compat.form(kin.area_density * q * dx)
+
+    # ------------------------------------------------------------- solving
+    def accept(self):
+        """The splitting field N̂ becomes the current state's normal (nodal values, P2)."""
+        # the mass matrix of the current surface (dA changes with the state)
+        self._normal_mass.zeroEntries()
+        fem_petsc.assemble_matrix(self._normal_mass, self._normal_mass_form)
+        self._normal_mass.assemble()
+        b = fem_petsc.assemble_vector(self._normal_rhs)
+        b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+        self._normal_ksp.setOperators(self._normal_mass)
+        self._normal_ksp.solve(b, compat.petsc_vec(self.N))
+        b.destroy()
+        self.N.x.scatter_forward()
+        n = self.N.x.array.reshape(-1, 3)
+        n /= np.linalg.norm(n, axis=1)[:, None]
+
+    def save(self):
+        return (self.w.x.array.copy(), self.N.x.array.copy(), float(self.collar.pressure.value),
+                self.target_radius)
+
+    def restore(self, snapshot):
+        w, normal, pressure, target = snapshot
+        self.w.x.array[:] = w
+        self.N.x.array[:] = normal
+        self.collar.update(pressure)
+        self.target_radius = target
+
+    def shear_force_norm(self) -> float:
+        """No shear stabilisation in ALE: not applicable (nan)."""
+        return math.nan
+
+    def record(self, window: float = 10.0) -> dict:
+        """As :meth:`ShellModel.record`; the area is free here (tension reservoir), so ``area_change``
+        replaces ``area_error``, and the collar's work P·V_c (pN·nm) is added."""
+        rec = super().record(window)
+        rec["area_change"] = rec.pop("area_error")
+        rec["collar_potential_pNnm"] = float(self.collar.pressure.value) * assemble_scalar(
+            self.scalar_forms["collar_volume"])
+        return rec
+
+    # ------------------------------------------------------------ stability
+    def stability(self):
+        """Inertia of Hess Π + k_t ∫|P_t δu|² dA at the current state (module docstring; collective).
+
+        Stable: no negative pivot (one under radius control: the bordered constraint)."""
+        from solvers.stability import InertiaCheck
+
+        if self._inertia is None:
+            v, du = ufl.TestFunction(self.V_u), ufl.TrialFunction(self.V_u)
+            kin = self._kinematics
+            n = kin.normal
+
+            def tangential(f):
+                return f - ufl.dot(f, n) * n
+            penalty = (self.tangential_stiffness * ufl.dot(tangential(du), tangential(v))
+                       * kin.area_density * self._dx)
+            self._inertia = InertiaCheck([compat.form(self._hessian), compat.form(penalty)], self.bcs, 0, self.comm,
+                                         prefix=PETSC_PREFIX + "ale_stability_")
+        border = self._radius_constraint()[1] if self.control == "radius" else None
+        return self._inertia.count(border)
+
+    # ---------------------------------------------------------------- output
+    def _surface(self, points: np.ndarray):
+        n_p1 = self.V_l.dofmap.index_map.size_local + self.V_l.dofmap.index_map.num_ghosts
+        return shell_surface(self.V_u, self.V_l, self.V_dg0, points, np.full(n_p1, self.sigma),
+                             self._cell_H, self._cell_A)

@@ -1,0 +1,104 @@
+"""The 3D tube in ALE statics (solvers/ale3d.py) against exact results and its axisymmetric twin.
+
+Marked slow: the ALE Jacobian takes 519 s to compile cold at -O1 (the module
+docstring says why), more than the default test run can spend. Run with
+``.venv/bin/python -m pytest -m slow tests/test_ale3d.py``.
+
+Checks: the unpinched tube is the exact equilibrium cylinder (R = √(κ/2σ) =
+20 nm, axial force πκ/R + 2πσR = 50.27 pN) to its discretisation error; the
+collar potential V_c is the weighted enclosed volume; the line load at
+collar radius 15 nm agrees with the axisymmetric model of the same problem;
+radius and pressure control land on the same state; the stability count on
+states of known verdict, and its independence of the tangential penalty.
+"""
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from constrict.config import load_config
+
+pytestmark = pytest.mark.slow
+
+KAPPA, SIGMA, R = 160.0, 0.2, 20.0
+AXIAL_FORCE = math.pi * KAPPA / R + 2 * math.pi * SIGMA * R      # 50.265 pN
+
+
+@pytest.fixture(scope="module")
+def ale_tube():
+    from studies import neck3d
+
+    cfg = load_config("neck3d_tube_quick", ['fem.formulation="ale"', 'collar.direction="normal"'])
+    model = neck3d.build_model(cfg)
+    first = model.solve_at(0.0)
+    assert first.converged, first.reason_name
+    return cfg, model, model.save()
+
+
+def test_unpinched_ale_tube_is_the_equilibrium_cylinder(ale_tube):
+    """At zero load: the residual at Newton's tolerance, the collar radius and the axial force of the
+    exact tube within 0.3 % (quick mesh; measured 0.18 % and 0.15 %), no ovality above 1e-3 and the
+    collar potential P V_c with V_c = πR²h (the band's weighted volume of the cylinder) within 1 %."""
+    from solvers.newton import assemble_scalar
+
+    cfg, model, start = ale_tube
+    model.restore(start)
+    assert model.residual_norm() < 1e-6
+    assert model.ring_radius() == pytest.approx(R, rel=3e-3)
+    assert model.axial_force() == pytest.approx(AXIAL_FORCE, rel=3e-3)
+    shape = model.ring_shape()
+    assert max(shape[f"mode{n}_amplitude"] for n in range(1, 7)) < 1e-3
+    volume = assemble_scalar(model.scalar_forms["collar_volume"])
+    assert volume == pytest.approx(math.pi * model.ring_radius() ** 2 * cfg.collar.height, rel=1e-2)
+
+
+def test_ale_line_load_at_15nm_matches_the_axisymmetric_twin(ale_tube):
+    """Radius control to a collar radius of 15 nm (steps of 1 nm): the 3D line load within 1 % of the
+    axisymmetric model of the same problem (reservoir tension, normal band in z) at the same collar
+    radius (measured +0.44 % on the quick mesh), the neck still round (n = 1..6 amplitudes < 1e-3);
+    pressure control at that line load lands on the same collar radius within 1e-3 nm."""
+    from solvers.axisym_neck import solve_radius
+    from solvers.continuation import StepRules, natural_parameter
+    from studies import neck3d
+
+    cfg, model, start = ale_tube
+    model.restore(start)
+    model.set_control("radius")
+    for _ in natural_parameter(model, model.ring_radius(), 15.0, StepRules(1.0, 0.01, 1.0)):
+        pass
+    radius, load = model.ring_radius(), model.collar.line_load
+    axisym = solve_radius(neck3d.axisym_setup(cfg), radius).line_load
+    assert load == pytest.approx(axisym, rel=1e-2)
+    shape = model.ring_shape()
+    assert max(shape[f"mode{n}_amplitude"] for n in range(1, 7)) < 1e-3
+    model.set_control("pressure")
+    again = model.solve_at(float(model.collar.pressure.value))
+    assert again.converged
+    assert model.ring_radius() == pytest.approx(radius, abs=1e-3)
+
+
+def test_ale_stability_count(ale_tube):
+    """The unpinched tube is stable (no negative pivot; one, the border, under radius control); with
+    the tension made −2 pN/nm it is not (bending, κq⁴ + σq² < 0, cannot hold wavenumbers below
+    √(|σ|/κ) = 0.11/nm: the n = 1, 2 modes of the R = 20 nm tube); the count does not change when
+    the tangential penalty k_t goes from 0.1 to 10 pN/nm³."""
+    cfg, model, start = ale_tube
+    model.restore(start)
+    model.set_control("pressure")
+    assert model.stability().stable
+    model.set_control("radius")
+    inertia = model.stability()
+    assert inertia.stable and inertia.negative == 1
+    model.set_control("pressure")
+    counts = {}
+    for k_t in (0.1, 10.0):
+        model.tangential_stiffness.value = k_t
+        counts[k_t] = model.stability().negative
+    model.tangential_stiffness.value = cfg.fem.tangential_stiffness
+    assert counts[0.1] == counts[10.0] == 0
+    model.tension.value = -2.0
+    try:
+        assert not model.stability().stable
+    finally:
+        model.tension.value = SIGMA
