@@ -654,7 +654,7 @@ class Neck3dFemSection:
                                  '(solvers/ale3d.py; needs collar.direction = "normal")')
     mesh_stiffness: float = param(1.0, type=float, units="pN/nm", gt=0.0, le=1e3,
                                   doc='"ale": scale k of the mesh equation (does not enter the physics)')
-    tangential_stiffness: float = param(1.0, type=float, units="pN/nm³", gt=0.0, le=1e3,
+    tangential_stiffness: float = param(100.0, type=float, units="pN/nm³", gt=0.0, le=1e5,
                                         doc='"ale": penalty k_t on tangential motion in the stability tangent')
     shear_modulus: float = param(1.0, type=float, units="pN/nm", ge=0.0, le=TENSION_MAX,
                                  doc="μ0 of the shear stabilisation (updated reference: the last converged state)")

@@ -69,7 +69,7 @@ import dolfinx.fem.petsc as fem_petsc
 from petsc4py import PETSc
 
 from constrict import compat
-from solvers.newton import assemble_scalar
+from solvers.newton import NewtonSolver, assemble_scalar
 from solvers.shell3d import PETSC_PREFIX, ShellModel, chart_measures, element_sizes, shell_surface
 from weakforms import collar as collar_band
 from weakforms import helfrich as hf
@@ -130,7 +130,7 @@ class AleShellModel(ShellModel):
     """
 
     def __init__(self, chart, embedding, coordinate, membrane, fem_options, edges: dict, collar: dict,
-                 comm=None, mesh_stiffness: float = 1.0, tangential_stiffness: float = 1.0):
+                 comm=None, mesh_stiffness: float = 1.0, tangential_stiffness: float = 100.0):
         self._mesh_stiffness = float(mesh_stiffness)
         self._tangential_stiffness = float(tangential_stiffness)
         super().__init__(chart, embedding, coordinate, membrane, fem_options, edges, collar, comm=comm)
@@ -195,13 +195,15 @@ class AleShellModel(ShellModel):
         N = self.N
         v_n = ufl.dot(v, N) * N
         physics = ufl.derivative(energy, self.w, v)
-        residual = (ufl.replace(physics, {v: v_n})
-                    + self.mesh_stiffness * ufl.inner(ufl.grad(x), ufl.grad(v - v_n)) * dx)
+        residual = ufl.replace(physics, {v: v_n})
+        # the mesh equation across N̂ (compiled apart from the physics: NewtonSolver's ``extra``)
+        mesh_eq = self.mesh_stiffness * ufl.inner(ufl.grad(x), ufl.grad(v - v_n)) * dx
         unit = const(1.0)
         self.energy = energy
         self._kinematics = kin
         self.residual_form = compat.form(residual)
         self.jacobian_form = compat.form(ufl.derivative(residual, self.w, du))
+        self.mesh_forms = (compat.form(mesh_eq), compat.form(ufl.derivative(mesh_eq, self.w, du)))
         self.reaction_form = compat.form(physics)       # ∂Π/∂u: the edge reactions (axial force)
         self._hessian = ufl.derivative(physics, self.w, du)   # compiled by stability() only
         self.load_form = compat.form(ufl.replace(ufl.derivative(self.collar.energy(x, kin, dx, unit), self.w, v),
@@ -215,6 +217,10 @@ class AleShellModel(ShellModel):
         q = ufl.TestFunction(self.V_dg0)
         self._cell_H = compat.form(kin.mean_curvature * kin.area_density * q * dx)
         self._cell_A = compat.form(kin.area_density * q * dx)
+
+    def _make_newton(self, options: dict):
+        return NewtonSolver(self.residual_form, self.jacobian_form, self.w, self.bcs, prefix=PETSC_PREFIX,
+                            options=options, extra=[self.mesh_forms])
 
     # ------------------------------------------------------------- solving
     def accept(self):

@@ -115,9 +115,12 @@ class NewtonSolver:
     options : dict of PETSc options (see :func:`default_options`).
     """
 
-    def __init__(self, residual, jacobian, w, bcs, prefix="newton_", options=None):
+    def __init__(self, residual, jacobian, w, bcs, prefix="newton_", options=None, extra=()):
         self.residual_form = residual
         self.jacobian_form = jacobian
+        #: further (residual, jacobian) pairs added to F and J (compiled apart: a change to one does not
+        #: recompile the other); their matrix pattern must lie in J's
+        self.extra = tuple(extra)
         self.w = w
         self.bcs = bcs
         self.prefix = prefix
@@ -147,12 +150,20 @@ class NewtonSolver:
             local.set(0.0)
         fem_petsc.assemble_vector(b, self.residual_form)
         fem_petsc.apply_lifting(b, [self.jacobian_form], [self.bcs], [x], -1.0)
+        for residual, jacobian in self.extra:
+            fem_petsc.assemble_vector(b, residual)
+            fem_petsc.apply_lifting(b, [jacobian], [self.bcs], [x], -1.0)
         b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
         fem_petsc.set_bc(b, self.bcs, x, -1.0)
 
     def _assemble_jacobian(self, snes, x, A, P):
         self._sync(x)
         A.zeroEntries()
+        # the extra Jacobians first: dolfinx *inserts* the Dirichlet rows' diagonal, so the unit one of
+        # the main Jacobian must come last
+        for _, jacobian in self.extra:
+            fem_petsc.assemble_matrix(A, jacobian, self.bcs, diagonal=0.0)
+            A.assemble(PETSc.Mat.AssemblyType.FLUSH)
         fem_petsc.assemble_matrix(A, self.jacobian_form, self.bcs)
         A.assemble()
 

@@ -81,8 +81,12 @@ def test_ale_line_load_at_15nm_matches_the_axisymmetric_twin(ale_tube):
 def test_ale_stability_count(ale_tube):
     """The unpinched tube is stable (no negative pivot; one, the border, under radius control); with
     the tension made −2 pN/nm it is not (bending, κq⁴ + σq² < 0, cannot hold wavenumbers below
-    √(|σ|/κ) = 0.11/nm: the n = 1, 2 modes of the R = 20 nm tube); the count does not change when
-    the tangential penalty k_t goes from 0.1 to 10 pN/nm³."""
+    √(|σ|/κ) = 0.11/nm: the n = 1, 2 modes of the R = 20 nm tube). At a collar radius of 15 nm the
+    count is the same for the tangential penalty k_t = 100 and 10⁴ pN/nm³ (stable), and the softest
+    mode is the n = 1 pair with its motion normal (measured at k_t = 1: 3 tangential negatives at
+    17 nm, 441 at 14.25 nm; none from k_t = 100 on)."""
+    from solvers.continuation import StepRules, natural_parameter
+
     cfg, model, start = ale_tube
     model.restore(start)
     model.set_control("pressure")
@@ -91,14 +95,20 @@ def test_ale_stability_count(ale_tube):
     inertia = model.stability()
     assert inertia.stable and inertia.negative == 1
     model.set_control("pressure")
-    counts = {}
-    for k_t in (0.1, 10.0):
-        model.tangential_stiffness.value = k_t
-        counts[k_t] = model.stability().negative
-    model.tangential_stiffness.value = cfg.fem.tangential_stiffness
-    assert counts[0.1] == counts[10.0] == 0
     model.tension.value = -2.0
     try:
         assert not model.stability().stable
     finally:
         model.tension.value = SIGMA
+    model.set_control("radius")
+    for _ in natural_parameter(model, model.ring_radius(), 15.0, StepRules(1.0, 0.01, 1.0)):
+        pass
+    counts = {}
+    for k_t in (100.0, 1e4):
+        model.tangential_stiffness.value = k_t
+        counts[k_t] = model.stability().negative
+    model.tangential_stiffness.value = cfg.fem.tangential_stiffness
+    assert counts[100.0] == counts[1e4] == 1
+    model.stability()
+    mode, shape = model.lowest_mode(max_it=60)
+    assert mode.value > 0 and shape["mode_number"] == 1 and shape["normal_fraction"] > 0.99
