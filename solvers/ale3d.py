@@ -70,7 +70,7 @@ from petsc4py import PETSc
 
 from constrict import compat
 from solvers.newton import NewtonSolver, assemble_scalar
-from solvers.shell3d import PETSC_PREFIX, ShellModel, chart_measures, element_sizes, shell_surface
+from solvers.shell3d import PETSC_PREFIX, BandLoad, ShellModel, chart_measures, element_sizes, shell_surface
 from weakforms import collar as collar_band
 from weakforms import helfrich as hf
 
@@ -79,7 +79,7 @@ log = logging.getLogger(__name__)
 __all__ = ["SpatialCollar", "AleShellModel"]
 
 
-class SpatialCollar:
+class SpatialCollar(BandLoad):
     """The collar band in the current height: force −P φ(z − z_c) n per current area (pN/nm²).
 
     ``position`` z_c (nm), ``width`` h and ``edge_width`` w of :func:`weakforms.collar.band_ufl`
@@ -93,21 +93,8 @@ class SpatialCollar:
                  nominal_height: float = 1.0, direction: str = "normal"):
         if direction != "normal":
             raise ValueError(f"the ALE collar pushes along the normal (direction 'normal'), got {direction!r}")
-        const = lambda v: fem.Constant(mesh, PETSc.ScalarType(v))  # noqa: E731
-        self.pressure = const(0.0)
-        self.position = const(position)
-        self.width = const(width)
-        self.edge_width = const(edge_width)
+        super().__init__(mesh, position, width, edge_width, nominal_height)
         self.side = side
-        self.nominal_height = float(nominal_height)
-
-    def update(self, pressure: float):
-        self.pressure.value = pressure
-
-    @property
-    def line_load(self) -> float:
-        """P·h (pN/nm)."""
-        return float(self.pressure.value) * self.nominal_height
 
     def density(self, x):
         """φ(z − z_c) at the current position x (UFL)."""
@@ -238,16 +225,9 @@ class AleShellModel(ShellModel):
         n = self.N.x.array.reshape(-1, 3)
         n /= np.linalg.norm(n, axis=1)[:, None]
 
-    def save(self):
-        return (self.w.x.array.copy(), self.N.x.array.copy(), float(self.collar.pressure.value),
-                self.target_radius)
-
-    def restore(self, snapshot):
-        w, normal, pressure, target = snapshot
-        self.w.x.array[:] = w
-        self.N.x.array[:] = normal
-        self.collar.update(pressure)
-        self.target_radius = target
+    def _step_state(self):
+        """The splitting field N̂ (saved and restored with the state)."""
+        return self.N
 
     def shear_force_norm(self) -> float:
         """No shear stabilisation in ALE: not applicable (nan)."""

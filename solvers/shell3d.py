@@ -68,7 +68,7 @@ from weakforms import helfrich as hf
 
 log = logging.getLogger(__name__)
 
-__all__ = ["EdgeCondition", "CollarLoad", "ShellModel", "PETSC_PREFIX", "fourier_amplitudes", "shell_surface"]
+__all__ = ["EdgeCondition", "BandLoad", "CollarLoad", "ShellModel", "PETSC_PREFIX", "fourier_amplitudes", "shell_surface"]
 
 #: PETSc options prefix of the 3D neck solver: PETSC_OPTIONS="-neck3d_snes_monitor" etc.
 PETSC_PREFIX = "neck3d_"
@@ -83,7 +83,28 @@ class EdgeCondition:
     hold_normal: bool = True
 
 
-class CollarLoad:
+class BandLoad:
+    """A collar band's constants (``fem.Constant``: nothing recompiles when they change): pressure P
+    (pN/nm²), position, width and edge width of the band, and the height h (nm) of the line load P·h."""
+
+    def __init__(self, mesh, position: float, width: float, edge_width: float, nominal_height: float):
+        const = lambda v: fem.Constant(mesh, PETSc.ScalarType(v))  # noqa: E731
+        self.pressure = const(0.0)
+        self.position = const(position)
+        self.width = const(width)
+        self.edge_width = const(edge_width)
+        self.nominal_height = float(nominal_height)
+
+    def update(self, pressure: float):
+        self.pressure.value = pressure
+
+    @property
+    def line_load(self) -> float:
+        """P·h (pN/nm)."""
+        return float(self.pressure.value) * self.nominal_height
+
+
+class CollarLoad(BandLoad):
     """The collar band: pressure P (pN/nm²) on φ(m0 − position) ∈ [0, 1] per reference area.
 
     ``coordinate``: the reference meridian coordinate m0 as a fem.Function (nm or nm²);
@@ -96,22 +117,9 @@ class CollarLoad:
                  direction: str = "radial", side: str = "centred", nominal_height: float = 1.0):
         if direction not in ("radial", "normal"):
             raise ValueError(f"collar direction must be 'radial' or 'normal', got {direction!r}")
-        const = lambda v: fem.Constant(mesh, PETSc.ScalarType(v))  # noqa: E731
-        self.pressure = const(0.0)
-        self.position = const(position)
-        self.width = const(width)
-        self.edge_width = const(edge_width)
+        super().__init__(mesh, position, width, edge_width, nominal_height)
         self.direction = direction
-        self.nominal_height = float(nominal_height)
         self.density = collar_band.band_ufl(coordinate - self.position, self.width, self.edge_width, side)
-
-    def update(self, pressure: float):
-        self.pressure.value = pressure
-
-    @property
-    def line_load(self) -> float:
-        """P·h (pN/nm)."""
-        return float(self.pressure.value) * self.nominal_height
 
     def energy(self, x, ref, dx, pressure=None):
         """P ∫ φ r(X) dA0 for the radial collar (None for the normal one)."""
@@ -480,14 +488,18 @@ class ShellModel:
         else:
             self.target_radius = value
 
+    def _step_state(self):
+        """The Function a step carries besides w (set by accept()): the shear reference here."""
+        return self.X_shear
+
     def save(self):
-        return (self.w.x.array.copy(), self.X_shear.x.array.copy(), float(self.collar.pressure.value),
+        return (self.w.x.array.copy(), self._step_state().x.array.copy(), float(self.collar.pressure.value),
                 self.target_radius)
 
     def restore(self, snapshot):
-        w, xs, pressure, target = snapshot
+        w, carried, pressure, target = snapshot
         self.w.x.array[:] = w
-        self.X_shear.x.array[:] = xs
+        self._step_state().x.array[:] = carried
         self.collar.update(pressure)
         self.target_radius = target
 
