@@ -59,7 +59,6 @@ constraint).
 """
 from __future__ import annotations
 
-import logging
 import math
 
 import numpy as np
@@ -73,8 +72,6 @@ from solvers.newton import NewtonSolver, assemble_scalar
 from solvers.shell3d import PETSC_PREFIX, BandLoad, ShellModel, chart_measures, element_sizes, shell_surface
 from weakforms import collar as collar_band
 from weakforms import helfrich as hf
-
-log = logging.getLogger(__name__)
 
 __all__ = ["SpatialCollar", "AleShellModel"]
 
