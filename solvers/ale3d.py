@@ -37,7 +37,7 @@ it into the shape equation. Measured on the quick mesh (unpinched collar
 radius, exact 20 nm): 20.03 nm tested as here, 20.13 nm with every term
 tested along the nodal N̂ (a nodal projector applied to the assembled
 residual), 20.09 nm with only the edge terms so. The price is the compile:
-the Jacobian of (v·N̂)N̂-tested edge terms takes 519 s at -O1 (168 s at -O0,
+the model with (v·N̂)N̂-tested edge terms took 519 s to build cold at -O1 (168 s at -O0,
 with kernels 4× slower), against 163 s for the whole Lagrangian model.
 
 The mesh equation makes the chart map X(ξ) harmonic in the tangent plane:

@@ -343,4 +343,3 @@ class BorderedNewton:
     def destroy(self):
         for v in (self._load, self._a, self._b):
             v.destroy()
-
