@@ -112,3 +112,23 @@ def test_ale_stability_count(ale_tube):
     model.stability()
     mode, shape = model.lowest_mode(max_it=60)
     assert mode.value > 0 and shape["mode_number"] == 1 and shape["normal_fraction"] > 0.99
+
+
+ALE_QUICK = ["neck3d_tube_quick", "--set", 'fem.formulation="ale"', "--set", 'collar.direction="normal"',
+             "--set", "control.radius_min=18", "--set", "study.compare_axisym=false",
+             "--set", "output.every=1", "--set", "output.figures=false"]
+
+
+def test_ale_two_processes_give_the_serial_curve(run_constrict, tmp_path):
+    """`mpirun -n 2 constrict run neck3d_tube_quick` in ALE (to r_c = 18 nm) gives the serial series:
+    the splitting field N̂ (an L2 projection solved by CG on the distributed mass matrix), the mesh
+    equation and the tangential penalty of the stability count are partition-independent."""
+    from series_check import assert_same_series, read_series
+
+    rows = {}
+    for n in (1, 2):
+        res = run_constrict(ALE_QUICK, tmp_path / f"np{n}", nprocs=n)
+        assert res.returncode == 0, f"-n {n}: {res.stderr[-2000:]}"
+        rows[n] = read_series(tmp_path / f"np{n}" / "series_3d.csv")
+    assert_same_series(rows[1], rows[2])
+    assert float(rows[2][-1]["collar_radius_nm"]) == pytest.approx(18.0, abs=1e-6)   # the last target

@@ -179,35 +179,20 @@ def test_turning_the_mesh_about_the_axis_changes_no_metric(quick_tube):
 
 NECK_QUICK = ["neck3d_tube_quick", "--set", "control.radius_min=19", "--set", "study.compare_axisym=false",
               "--set", "output.every=1", "--set", "output.figures=false"]
-NECK_PHYSICAL = ("line_load_pN_per_nm", "pressure_pN_per_nm2", "collar_radius_nm", "pinch_radius_nm",
-                 "bending_energy_pNnm", "axial_force_pN", "ring_max_radius_nm", "ring_min_radius_nm",
-                 "min_element_quality", "mean_element_quality")
 
 
 def test_two_processes_give_the_serial_curve(run_constrict, tmp_path):
     """`mpirun -n 2 constrict run neck3d_tube_quick` (to r_c = 19 nm) gives the serial series: every
     global measure is reduced over both processes (the collar radius, the bordered constraint's
     gradient, the pinch radius, the ring's Fourier modes, the axial force)."""
-    import csv
+    from series_check import assert_same_series, read_series
 
     rows = {}
     for n in (1, 2):
         res = run_constrict(NECK_QUICK, tmp_path / f"np{n}", nprocs=n)
         assert res.returncode == 0, f"-n {n}: {res.stderr[-2000:]}"
-        with open(tmp_path / f"np{n}" / "series_3d.csv", newline="") as fh:
-            rows[n] = list(csv.DictReader(fh))
-    assert len(rows[1]) == len(rows[2]) >= 3
-    for a, b in zip(rows[1], rows[2]):
-        assert a["step"] == b["step"] and a["newton_iterations"] == b["newton_iterations"]
-        for key in NECK_PHYSICAL:
-            assert float(b[key]) == pytest.approx(float(a[key]), rel=1e-7), (key, a["step"], a[key], b[key])
-        for n in range(1, 7):       # round-off level on both (the mesh is the same)
-            assert abs(float(b[f"mode{n}_amplitude"]) - float(a[f"mode{n}_amplitude"])) < 1e-7
-        # the inertia (MUMPS ICNTL(13) = 1 in parallel) and the lowest mode from the same start vector
-        assert a["negative_excess"] == b["negative_excess"] == "0" and a["stable"] == b["stable"] == "1"
-        assert a["lowest_mode_n"] == b["lowest_mode_n"]
-        assert float(b["lowest_eigenvalue_pN_per_nm3"]) == pytest.approx(float(a["lowest_eigenvalue_pN_per_nm3"]),
-                                                                          rel=1e-6)
+        rows[n] = read_series(tmp_path / f"np{n}" / "series_3d.csv")
+    assert_same_series(rows[1], rows[2])
     assert float(rows[2][-1]["collar_radius_nm"]) == pytest.approx(19.0, abs=1e-6)   # the last target
 
 
