@@ -9,6 +9,12 @@ solve_radius at the 3D collar radius, tol 1e-8). Also recorded: the unpinched co
 20 nm and 50.27 pN), the steps, Newton iterations, wall time of the curve, the
 element quality and the n = 1, 2 amplitudes of the collar ring.
 
+``--stiffness k ...`` repeats each mesh for each mesh-equation stiffness k
+(pN/nm, ``fem.mesh_stiffness``); ``--tangential k_t ...`` adds at each radius
+the stability count (negative pivots beyond the border) of Hess Π + k_t
+∫|P_t δu|² dA for each k_t (pN/nm³): the tangential modes of the discrete
+physics that the mesh equation must out-stiffen (benchmarks/ale3d.md).
+
 Run alone on the machine (timings):
 
     .venv/bin/python benchmarks/bench_ale3d.py --meshes 4,1 3,0.75 2,0.5 --radii 15 10 5 2 \\
@@ -44,10 +50,12 @@ class AxisymTwin:
         return solve_radius(self.setup, radius, guess=guess, tol=1e-8).line_load
 
 
-def run_mesh(size: float, collar_size: float, radii, step: float, overrides) -> dict:
+def run_mesh(size: float, collar_size: float, radii, step: float, overrides, stiffness=None,
+             tangential=()) -> dict:
+    extra = [] if stiffness is None else [f"fem.mesh_stiffness={stiffness}"]
     cfg = load_config("neck3d_tube_quick", [f"fem.mesh_size={size}", f"fem.collar_mesh_size={collar_size}",
                                             'fem.formulation="ale"', 'collar.direction="normal"',
-                                            "control.stability=false", *overrides])
+                                            "control.stability=false", *overrides, *extra])
     twin = AxisymTwin(cfg, 0.98 * min(radii))
     start = time.perf_counter()
     model = neck3d.build_model(cfg)
@@ -55,7 +63,8 @@ def run_mesh(size: float, collar_size: float, radii, step: float, overrides) -> 
     first = model.solve_at(0.0)
     if not first.converged:
         raise RuntimeError(f"mesh {size}: the unpinched tube did not converge ({first.reason_name})")
-    out = {"size": size, "collar_size": collar_size, "dofs": model.num_dofs, "build_s": built,
+    out = {"size": size, "collar_size": collar_size, "k": cfg.fem.mesh_stiffness, "dofs": model.num_dofs,
+           "build_s": built,
            "r0": model.ring_radius(), "axial_force": model.axial_force(), "points": [], "stopped": ""}
     model.set_control("radius")
     rules = StepRules(step, 0.01, step, max_failures=6)
@@ -77,17 +86,30 @@ def run_mesh(size: float, collar_size: float, radii, step: float, overrides) -> 
                               "rel": rec["line_load_pN_per_nm"] / axi - 1.0, "time": time.perf_counter() - t0,
                               "steps": steps, "iterations": iterations, "q_min": rec["min_element_quality"],
                               "mode1": rec["mode1_amplitude"], "mode2": rec["mode2_amplitude"],
-                              "pinch": rec["pinch_radius_nm"]})
+                              "pinch": rec["pinch_radius_nm"], "excess": tangential_counts(model, tangential)})
         print(f"mesh {size}/{collar_size}: r = {current:.3f} nm, line load {rec['line_load_pN_per_nm']:.5f} "
               f"(axisym {axi:.5f}, {out['points'][-1]['rel']:+.3%}), {steps} steps, {iterations} Newton, "
-              f"{time.perf_counter() - t0:.1f} s, min quality {rec['min_element_quality']:.3f}", flush=True)
+              f"{time.perf_counter() - t0:.1f} s, min quality {rec['min_element_quality']:.3f}, "
+              f"excess negatives {out['points'][-1]['excess']}", flush=True)
+    out["last_radius"] = model.ring_radius()
     return out
 
 
+def tangential_counts(model, tangential) -> dict:
+    """{k_t: negative pivots beyond the border} at the current state; the config's k_t restored."""
+    default = float(model.tangential_stiffness.value)
+    counts = {}
+    for k_t in tangential:
+        model.tangential_stiffness.value = k_t
+        counts[k_t] = model.stability().excess
+    model.tangential_stiffness.value = default
+    return counts
+
+
 def table(results, radii) -> str:
-    lines = ["| mesh (nm) | dofs | unpinched r (nm) | axial force (pN) | " +
-             " | ".join(f"r = {r:g}: rel. error, time (s), Newton, q_min" for r in radii) + " |",
-             "|---|---|---|---|" + "---|" * len(radii)]
+    lines = ["| mesh (nm) | k (pN/nm) | dofs | unpinched r (nm) | axial force (pN) | " +
+             " | ".join(f"r = {r:g}: rel. error, time (s), Newton, q_min" for r in radii) + " | last r (nm) |",
+             "|---|---|---|---|---|" + "---|" * len(radii) + "---|"]
     for res in results:
         cells = []
         for i in range(len(radii)):
@@ -96,8 +118,23 @@ def table(results, radii) -> str:
                 cells.append(f"{p['rel']:+.3%}, {p['time']:.0f}, {p['iterations']}, {p['q_min']:.3f}")
             else:
                 cells.append("not reached")
-        lines.append(f"| {res['size']:g} / {res['collar_size']:g} | {res['dofs']} | {res['r0']:.4f} | "
-                     f"{res['axial_force']:.3f} | " + " | ".join(cells) + " |")
+        lines.append(f"| {res['size']:g} / {res['collar_size']:g} | {res['k']:g} | {res['dofs']} | {res['r0']:.4f} | "
+                     f"{res['axial_force']:.3f} | " + " | ".join(cells) + f" | {res['last_radius']:.3f} |")
+    return "\n".join(lines)
+
+
+def count_table(results, radii, tangential) -> str:
+    """Negative pivots beyond the border per k_t (rows) at each radius reached (columns)."""
+    if not tangential:
+        return ""
+    lines = ["| mesh (nm) | k (pN/nm) | k_t (pN/nm³) | " + " | ".join(f"r = {r:g}" for r in radii) + " |",
+             "|---|---|---|" + "---|" * len(radii)]
+    for res in results:
+        for k_t in tangential:
+            cells = [str(p["excess"][k_t]) if i < len(res["points"]) else "not reached"
+                     for i, p in enumerate(res["points"] + [None] * (len(radii) - len(res["points"])))]
+            lines.append(f"| {res['size']:g} / {res['collar_size']:g} | {res['k']:g} | {k_t:g} | "
+                         + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
@@ -107,6 +144,10 @@ def main(argv=None):
     ap.add_argument("--radii", nargs="+", type=float, default=[15.0, 10.0, 5.0, 2.0])
     ap.add_argument("--step", type=float, default=1.0, help="largest radius step (nm)")
     ap.add_argument("--set", nargs="*", default=[], help="further config overrides")
+    ap.add_argument("--stiffness", nargs="*", type=float, default=[None],
+                    help="mesh-equation stiffnesses k (pN/nm) to run each mesh with (default: the config's)")
+    ap.add_argument("--tangential", nargs="*", type=float, default=[],
+                    help="tangential penalties k_t (pN/nm³) of the stability counts at each radius")
     ap.add_argument("--out", type=Path)
     ap.add_argument("--verbose", action="store_true", help="log the solvers' steps (INFO)")
     args = ap.parse_args(argv)
@@ -119,9 +160,14 @@ def main(argv=None):
     results = []
     for spec in args.meshes:
         size, collar_size = (float(v) for v in spec.split(","))
-        results.append(run_mesh(size, collar_size, args.radii, args.step, args.set))
+        for k in args.stiffness:
+            results.append(run_mesh(size, collar_size, args.radii, args.step, args.set, k, args.tangential))
     text = table(results, args.radii)
-    stops = [f"- mesh {r['size']:g}/{r['collar_size']:g} stopped {r['stopped']}" for r in results if r["stopped"]]
+    counts = count_table(results, args.radii, args.tangential)
+    if counts:
+        text += "\n\nStability count, negative pivots beyond the border:\n\n" + counts
+    stops = [f"- mesh {r['size']:g}/{r['collar_size']:g}, k = {r['k']:g} stopped {r['stopped']}"
+             for r in results if r["stopped"]]
     print(text)
     print("\n".join(stops))
     if args.out:
