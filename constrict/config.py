@@ -656,6 +656,9 @@ class Neck3dFemSection:
                                   doc='"ale": scale k of the mesh equation (does not enter the physics)')
     tangential_stiffness: float = param(100.0, type=float, units="pN/nm³", gt=0.0, le=1e5,
                                         doc='"ale": penalty k_t on tangential motion in the stability tangent')
+    midedge_stiffness: float = param(100.0, type=float, units="pN/nm", ge=0.0, le=1e5,
+                                     doc='"ale": k_e holding each P2 mid-edge node at its edge chord\'s midpoint '
+                                         '(tangentially; 0: off, the harmonic mesh equation alone)')
     shear_modulus: float = param(1.0, type=float, units="pN/nm", ge=0.0, le=TENSION_MAX,
                                  doc="μ0 of the shear stabilisation (updated reference: the last converged state)")
     shear_projection: str = param("tangential", type=str, choices=("tangential", "none"),

@@ -49,6 +49,19 @@ and testing it along N̂ imposes the shape equation wherever n·N̂ ≠ 0; the
 residual does not depend on u through N̂, so the Jacobian is exact and
 Newton quadratic.
 
+The harmonic equation is soft at the element scale (k(π/h)² ≈ 0.6 pN/nm³ for
+k = 1 pN/nm, h = 4 nm), and the discrete energy is strongly indefinite in the
+tangential motion of the P2 mid-edge nodes (≈ 4400 negative pivots on the
+quick tube, against ≈ 2000 with only the vertices' motion allowed and 6–65
+with only the mid-edge nodes'): left to that equation they distorted the
+elements until Newton stalled at a collar radius of 14.6 nm; stiffening it
+instead (k = 10, 100) held them but pinned the C0 penalty's kinks and biased
+the line load by +7 % and +10.5 % at 17 nm. So the mid-edge nodes follow a
+rule of their own (:class:`MidEdgeRule`: at the midpoint of their edge's
+chord, in their tangent plane), and the harmonic equation moves the vertices
+only (it is still assembled over all nodes; the rule's stiffness, 100 pN/nm,
+dominates it on the mid-edge rows). Measured in benchmarks/ale3d.md.
+
 Stability: the Hessian of Π (symmetric: a conservative load) plus a penalty
 k_t ∫ |δu − (δu·n)n|² dA on tangential motion, which lifts the mesh's
 zero-energy reparametrisations (and the tangential modes the C0 interior
@@ -73,7 +86,10 @@ from solvers.shell3d import PETSC_PREFIX, BandLoad, ShellModel, chart_measures, 
 from weakforms import collar as collar_band
 from weakforms import helfrich as hf
 
-__all__ = ["SpatialCollar", "AleShellModel"]
+__all__ = ["SpatialCollar", "MidEdgeRule", "AleShellModel"]
+
+#: basix's P2 triangle: dofs 3, 4, 5 sit on the edges (1, 2), (0, 2), (0, 1) of the vertex dofs 0, 1, 2
+_P2_EDGE_VERTICES = ((1, 2), (0, 2), (0, 1))
 
 
 class SpatialCollar(BandLoad):
@@ -104,18 +120,82 @@ class SpatialCollar(BandLoad):
         return P * 0.5 * self.density(x) * (x[0] * c[0] + x[1] * c[1]) * dx
 
 
+class MidEdgeRule:
+    """The mesh rule of the P2 mid-edge nodes: each sits, in its tangent plane, at the midpoint of its
+    edge's chord. The tangential part of d_m = x_m − ½(x_a + x_b) vanishes (a, b the edge's vertices),
+    imposed by the nodal force k_e (I − N̂_m N̂_mᵀ) d_m on the node's rows (``stiffness`` k_e, pN/nm),
+    with N̂ the splitting field; it has no part along N̂_m, so the shape equation is not touched, and
+    the vertices keep the harmonic mesh equation.
+
+    Why (benchmarks/ale3d.md, "Why Newton stopped at 14.6 nm"): the discrete Helfrich energy with the
+    C0 interior penalty is strongly indefinite in the tangential motion of the mid-edge nodes (the
+    Hessian of the quick tube has ≈ 4400 negative pivots; holding only the mid-edge nodes leaves
+    6–65, holding only the vertices ≈ 2000), and the harmonic equation, soft at the element scale,
+    let those modes distort the elements until Newton stalled. Held by this rule, the unpinched
+    radius is 20.0007 nm (exact 20; 20.036 without) and the line load stays within 0.15 % of the
+    axisymmetric twin below 14.6 nm. Not a form: :class:`solvers.newton.NewtonSolver` ``nodal``.
+    """
+
+    def __init__(self, V, X0, w, N, fixed_dofs, stiffness: float = 100.0):
+        self.w, self.X0, self.N = w, X0, N
+        self.stiffness = float(stiffness)
+        mesh = V.mesh
+        cell_map = mesh.topology.index_map(mesh.topology.dim)
+        cells = np.arange(cell_map.size_local + cell_map.num_ghosts, dtype=np.int32)
+        dofs = np.array([V.dofmap.cell_dofs(c) for c in cells]).reshape(-1, 6)
+        edge = {}
+        for k, (i, j) in enumerate(_P2_EDGE_VERTICES):
+            for m, a, b in zip(dofs[:, 3 + k], dofs[:, i], dofs[:, j]):
+                edge[int(m)] = (int(a), int(b))
+        fixed = set((np.asarray(fixed_dofs) // 3).tolist())
+        index_map = V.dofmap.index_map
+        owned = index_map.size_local
+        mids = np.array(sorted(m for m in edge if m < owned and m not in fixed), dtype=np.int64)
+        self.mids = mids
+        self.ends = np.array([edge[m] for m in mids], dtype=np.int64).reshape(-1, 2)
+        n_all = owned + index_map.num_ghosts
+        self._global = index_map.local_to_global(np.arange(n_all, dtype=np.int32)).astype(PETSc.IntType)
+        self._end_free = np.array([[e not in fixed for e in pair] for pair in self.ends], dtype=bool).reshape(-1, 2)
+
+    def _projectors(self):
+        n = self.N.x.array.reshape(-1, 3)[self.mids]
+        return np.eye(3)[None, :, :] - n[:, :, None] * n[:, None, :]
+
+    def add_residual(self, b):
+        x = (self.X0.x.array + self.w.x.array).reshape(-1, 3)
+        d = x[self.mids] - 0.5 * (x[self.ends[:, 0]] + x[self.ends[:, 1]])
+        force = self.stiffness * np.einsum("nij,nj->ni", self._projectors(), d)
+        rows = b.array.reshape(-1, 3)
+        rows[self.mids] += force
+
+    def add_jacobian(self, A):
+        blocks = self.stiffness * self._projectors()
+        comp = np.arange(3, dtype=PETSc.IntType)
+        for m, (a, b), (free_a, free_b), p in zip(self.mids, self.ends, self._end_free, blocks):
+            rows = 3 * self._global[m] + comp
+            A.setValues(rows, rows, p.ravel(), addv=PETSc.InsertMode.ADD_VALUES)
+            for v, free in ((a, free_a), (b, free_b)):
+                if free:
+                    A.setValues(rows, 3 * self._global[v] + comp, (-0.5 * p).ravel(),
+                                addv=PETSc.InsertMode.ADD_VALUES)
+        A.assemble()
+
+
 class AleShellModel(ShellModel):
     """:class:`solvers.shell3d.ShellModel` in ALE statics (module docstring): u ∈ [P2]³ only,
     tension σ uniform, the collar a :class:`SpatialCollar`.
 
     ``mesh_stiffness`` k (pN/nm) scales the mesh equation; it does not enter the
     physics.  ``tangential_stiffness`` k_t (pN/nm³) is the stability penalty.
+    ``midedge_stiffness`` k_e (pN/nm) holds the mid-edge nodes to :class:`MidEdgeRule`.
     The collar dict's ``position`` is the band's height z_c (nm).
     """
 
     def __init__(self, chart, embedding, coordinate, membrane, fem_options, edges: dict, collar: dict,
-                 comm=None, mesh_stiffness: float = 1.0, tangential_stiffness: float = 100.0):
+                 comm=None, mesh_stiffness: float = 1.0, tangential_stiffness: float = 100.0,
+                 midedge_stiffness: float = 100.0):
         self._mesh_stiffness = float(mesh_stiffness)
+        self._midedge_stiffness = float(midedge_stiffness)
         self._tangential_stiffness = float(tangential_stiffness)
         super().__init__(chart, embedding, coordinate, membrane, fem_options, edges, collar, comm=comm)
         self.relax_passes = 0           # nothing to relax: no shear stabilisation
@@ -203,8 +283,10 @@ class AleShellModel(ShellModel):
         self._cell_A = compat.form(kin.area_density * q * dx)
 
     def _make_newton(self, options: dict):
+        self.midedge_rule = MidEdgeRule(self.V_u, self.X0, self.w, self.N, self.fixed_dofs,
+                                        self._midedge_stiffness)
         return NewtonSolver(self.residual_form, self.jacobian_form, self.w, self.bcs, prefix=PETSC_PREFIX,
-                            options=options, extra=[self.mesh_forms])
+                            options=options, extra=[self.mesh_forms], nodal=[self.midedge_rule])
 
     # ------------------------------------------------------------- solving
     def accept(self):

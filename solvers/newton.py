@@ -115,12 +115,16 @@ class NewtonSolver:
     options : dict of PETSc options (see :func:`default_options`).
     """
 
-    def __init__(self, residual, jacobian, w, bcs, prefix="newton_", options=None, extra=()):
+    def __init__(self, residual, jacobian, w, bcs, prefix="newton_", options=None, extra=(), nodal=()):
         self.residual_form = residual
         self.jacobian_form = jacobian
         #: further (residual, jacobian) pairs added to F and J (compiled apart: a change to one does not
         #: recompile the other); their matrix pattern must lie in J's
         self.extra = tuple(extra)
+        #: terms that are not forms, with ``add_residual(b)`` and ``add_jacobian(A)`` (called with w at
+        #: the iterate, ghosts updated; b and A assembled, Dirichlet rows set: they must leave those rows
+        #: alone); their pattern must lie in J's
+        self.nodal = tuple(nodal)
         self.w = w
         self.bcs = bcs
         self.prefix = prefix
@@ -155,6 +159,8 @@ class NewtonSolver:
             fem_petsc.apply_lifting(b, [jacobian], [self.bcs], [x], -1.0)
         b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
         fem_petsc.set_bc(b, self.bcs, x, -1.0)
+        for term in self.nodal:
+            term.add_residual(b)
 
     def _assemble_jacobian(self, snes, x, A, P):
         self._sync(x)
@@ -166,6 +172,8 @@ class NewtonSolver:
             A.assemble(PETSc.Mat.AssemblyType.FLUSH)
         fem_petsc.assemble_matrix(A, self.jacobian_form, self.bcs)
         A.assemble()
+        for term in self.nodal:
+            term.add_jacobian(A)
 
     def solve(self) -> NewtonResult:
         """Solve from the current value of ``w``; ``w`` holds the last iterate afterwards."""

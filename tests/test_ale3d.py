@@ -38,15 +38,16 @@ def ale_tube():
 
 def test_unpinched_ale_tube_is_the_equilibrium_cylinder(ale_tube):
     """At zero load: the residual at Newton's tolerance, the collar radius and the axial force of the
-    exact tube within 0.3 % (quick mesh; measured 0.18 % and 0.15 %), no ovality above 1e-3 and the
-    collar potential P V_c with V_c = πR²h (the band's weighted volume of the cylinder) within 1 %."""
+    exact tube within 0.05 % and 0.1 % (quick mesh; measured +0.003 % and +0.02 %, with the mid-edge
+    nodes held by their rule; +0.18 % and +0.15 % without), no ovality above 1e-3 and the collar
+    potential P V_c with V_c = πR²h (the band's weighted volume of the cylinder) within 1 %."""
     from solvers.newton import assemble_scalar
 
     cfg, model, start = ale_tube
     model.restore(start)
     assert model.residual_norm() < 1e-6
-    assert model.ring_radius() == pytest.approx(R, rel=3e-3)
-    assert model.axial_force() == pytest.approx(AXIAL_FORCE, rel=3e-3)
+    assert model.ring_radius() == pytest.approx(R, rel=5e-4)
+    assert model.axial_force() == pytest.approx(AXIAL_FORCE, rel=1e-3)
     shape = model.ring_shape()
     assert max(shape[f"mode{n}_amplitude"] for n in range(1, 7)) < 1e-3
     volume = assemble_scalar(model.scalar_forms["collar_volume"])
@@ -56,7 +57,8 @@ def test_unpinched_ale_tube_is_the_equilibrium_cylinder(ale_tube):
 def test_ale_line_load_at_15nm_matches_the_axisymmetric_twin(ale_tube):
     """Radius control to a collar radius of 15 nm (steps of 1 nm): the 3D line load within 1 % of the
     axisymmetric model of the same problem (reservoir tension, normal band in z) at the same collar
-    radius (measured +0.44 % on the quick mesh), the neck still round (n = 1..6 amplitudes < 1e-3);
+    radius (measured −0.14 % on the quick mesh; +0.41 % without the mid-edge rule), the neck still
+    round (n = 1..6 amplitudes < 1e-3);
     pressure control at that line load lands on the same collar radius within 1e-3 nm."""
     from solvers.axisym_neck import solve_radius
     from solvers.continuation import StepRules, natural_parameter
@@ -69,13 +71,44 @@ def test_ale_line_load_at_15nm_matches_the_axisymmetric_twin(ale_tube):
         pass
     radius, load = model.ring_radius(), model.collar.line_load
     axisym = solve_radius(neck3d.axisym_setup(cfg), radius).line_load
-    assert load == pytest.approx(axisym, rel=1e-2)
+    assert load == pytest.approx(axisym, rel=5e-3)
     shape = model.ring_shape()
     assert max(shape[f"mode{n}_amplitude"] for n in range(1, 7)) < 1e-3
     model.set_control("pressure")
     again = model.solve_at(float(model.collar.pressure.value))
     assert again.converged
     assert model.ring_radius() == pytest.approx(radius, abs=1e-3)
+
+
+def test_ale_tube_passes_the_old_stall_and_keeps_its_mesh_rule(ale_tube):
+    """Radius control through 14.6 nm, where Newton stalled before the mid-edge rule, to 12 nm (steps
+    of 0.5 nm): every step converges, the line load there is within 0.5 % of the axisymmetric twin
+    (measured −0.13 %), and every free mid-edge node sits at its chord's midpoint, tangentially, to
+    2 % of the chord (the rule balances the harmonic equation and the physics' tangential rows with
+    a force k_e d: 0.01 nm at most here)."""
+    import numpy as np
+
+    from solvers.axisym_neck import solve_radius
+    from solvers.continuation import StepRules, natural_parameter
+    from studies import neck3d
+
+    cfg, model, start = ale_tube
+    model.restore(start)
+    model.accept()
+    model.set_control("radius")
+    for _ in natural_parameter(model, model.ring_radius(), 12.0, StepRules(0.5, 0.01, 0.5)):
+        pass
+    radius = model.ring_radius()
+    assert radius == pytest.approx(12.0, abs=1e-6)
+    axisym = solve_radius(neck3d.axisym_setup(cfg), radius).line_load
+    assert model.collar.line_load == pytest.approx(axisym, rel=5e-3)
+    rule = model.midedge_rule
+    x = (rule.X0.x.array + rule.w.x.array).reshape(-1, 3)
+    d = x[rule.mids] - 0.5 * (x[rule.ends[:, 0]] + x[rule.ends[:, 1]])
+    tangential = np.linalg.norm(np.einsum("nij,nj->ni", rule._projectors(), d), axis=1)
+    chord = np.linalg.norm(x[rule.ends[:, 1]] - x[rule.ends[:, 0]], axis=1)
+    assert len(rule.mids) > 1000
+    assert np.max(tangential / chord) < 2e-2, np.max(tangential / chord)
 
 
 def test_ale_stability_count(ale_tube):
