@@ -56,7 +56,7 @@ quick tube, against ≈ 2000 with only the vertices' motion allowed and 6–65
 with only the mid-edge nodes'): left to that equation they distorted the
 elements until Newton stalled at a collar radius of 14.6 nm; stiffening it
 instead (k = 10, 100) held them but pinned the C0 penalty's kinks and biased
-the line load by +7 % and +10.5 % at 17 nm. So the mid-edge nodes follow a
+the line load by +7.1 % and +9.3 % at 17 nm. So the mid-edge nodes follow a
 rule of their own (:class:`MidEdgeRule`: at the midpoint of their edge's
 chord, in their tangent plane), and the harmonic equation moves the vertices
 only (it is still assembled over all nodes; the rule's stiffness, 100 pN/nm,
@@ -133,7 +133,8 @@ class MidEdgeRule:
     6–65, holding only the vertices ≈ 2000), and the harmonic equation, soft at the element scale,
     let those modes distort the elements until Newton stalled. Held by this rule, the unpinched
     radius is 20.0007 nm (exact 20; 20.036 without) and the line load stays within 0.15 % of the
-    axisymmetric twin below 14.6 nm. Not a form: :class:`solvers.newton.NewtonSolver` ``nodal``.
+    axisymmetric twin from 17 to 12 nm, through the old stall (quick mesh). ``stiffness`` 0 turns the
+    rule off. Not a form: :class:`solvers.newton.NewtonSolver` ``nodal``.
     """
 
     def __init__(self, V, X0, w, N, fixed_dofs, stiffness: float = 100.0):
@@ -162,6 +163,9 @@ class MidEdgeRule:
         return np.eye(3)[None, :, :] - n[:, :, None] * n[:, None, :]
 
     def add_residual(self, b):
+        """b ← b + k_e (I − N̂N̂ᵀ) d on the rows of the owned mid-edge nodes (w current, ghosts updated)."""
+        if self.stiffness == 0.0:
+            return
         x = (self.X0.x.array + self.w.x.array).reshape(-1, 3)
         d = x[self.mids] - 0.5 * (x[self.ends[:, 0]] + x[self.ends[:, 1]])
         force = self.stiffness * np.einsum("nij,nj->ni", self._projectors(), d)
@@ -169,6 +173,9 @@ class MidEdgeRule:
         rows[self.mids] += force
 
     def add_jacobian(self, A):
+        """A ← A + ∂(k_e (I − N̂N̂ᵀ) d)/∂x: k_e P on the node's block, −k_e P/2 on each free vertex's."""
+        if self.stiffness == 0.0:
+            return
         blocks = self.stiffness * self._projectors()
         comp = np.arange(3, dtype=PETSc.IntType)
         for m, (a, b), (free_a, free_b), p in zip(self.mids, self.ends, self._end_free, blocks):

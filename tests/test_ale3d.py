@@ -55,7 +55,7 @@ def test_unpinched_ale_tube_is_the_equilibrium_cylinder(ale_tube):
 
 
 def test_ale_line_load_at_15nm_matches_the_axisymmetric_twin(ale_tube):
-    """Radius control to a collar radius of 15 nm (steps of 1 nm): the 3D line load within 1 % of the
+    """Radius control to a collar radius of 15 nm (steps of 1 nm): the 3D line load within 0.5 % of the
     axisymmetric model of the same problem (reservoir tension, normal band in z) at the same collar
     radius (measured −0.14 % on the quick mesh; +0.41 % without the mid-edge rule), the neck still
     round (n = 1..6 amplitudes < 1e-3);
@@ -155,7 +155,8 @@ ALE_QUICK = ["neck3d_tube_quick", "--set", 'fem.formulation="ale"', "--set", 'co
 def test_ale_two_processes_give_the_serial_curve(run_constrict, tmp_path):
     """`mpirun -n 2 constrict run neck3d_tube_quick` in ALE (to r_c = 18 nm) gives the serial series:
     the splitting field N̂ (an L2 projection solved by CG on the distributed mass matrix), the mesh
-    equation and the tangential penalty of the stability count are partition-independent."""
+    equation, the mid-edge rule (owned nodes, global indices) and the tangential penalty of the
+    stability count are partition-independent."""
     from series_check import assert_same_series, read_series
 
     rows = {}
