@@ -8,7 +8,6 @@ one build). A mesh that cannot move tangentially carries the C0 penalty's bias; 
 from save import build, args
 
 model = build(1.0)
-model.midedge_rule.stiffness = float(args.get("midedge", 100.0))
 start = model.save()
 for k in [float(s) for s in args.get("ks", "0.1,1,10,100,1000").split(",")]:
     for alpha in [float(s) for s in args.get("alphas", "8").split(",")]:
