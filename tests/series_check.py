@@ -16,6 +16,16 @@ def read_series(path) -> list[dict]:
         return list(csv.DictReader(fh))
 
 
+def serial_and_parallel(run_constrict, args, tmp_path) -> dict:
+    """{1: rows, 2: rows}: ``constrict run args`` on one process and under ``mpirun -n 2``."""
+    rows = {}
+    for n in (1, 2):
+        res = run_constrict(args, tmp_path / f"np{n}", nprocs=n)
+        assert res.returncode == 0, f"-n {n}: {res.stderr[-2000:]}"
+        rows[n] = read_series(tmp_path / f"np{n}" / "series_3d.csv")
+    return rows
+
+
 def assert_same_series(serial: list[dict], parallel: list[dict], rel: float = 1e-7):
     """Same steps, Newton iterations, physical measures (``rel``), ring Fourier modes (round-off: 1e-7
     absolute), stability verdict and lowest mode (n, and θ to 1e-6)."""

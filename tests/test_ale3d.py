@@ -157,12 +157,8 @@ def test_ale_two_processes_give_the_serial_curve(run_constrict, tmp_path):
     the splitting field N̂ (an L2 projection solved by CG on the distributed mass matrix), the mesh
     equation, the mid-edge rule (owned nodes, global indices) and the tangential penalty of the
     stability count are partition-independent."""
-    from series_check import assert_same_series, read_series
+    from series_check import assert_same_series, serial_and_parallel
 
-    rows = {}
-    for n in (1, 2):
-        res = run_constrict(ALE_QUICK, tmp_path / f"np{n}", nprocs=n)
-        assert res.returncode == 0, f"-n {n}: {res.stderr[-2000:]}"
-        rows[n] = read_series(tmp_path / f"np{n}" / "series_3d.csv")
+    rows = serial_and_parallel(run_constrict, ALE_QUICK, tmp_path)
     assert_same_series(rows[1], rows[2])
     assert float(rows[2][-1]["collar_radius_nm"]) == pytest.approx(18.0, abs=1e-6)   # the last target

@@ -185,13 +185,9 @@ def test_two_processes_give_the_serial_curve(run_constrict, tmp_path):
     """`mpirun -n 2 constrict run neck3d_tube_quick` (to r_c = 19 nm) gives the serial series: every
     global measure is reduced over both processes (the collar radius, the bordered constraint's
     gradient, the pinch radius, the ring's Fourier modes, the axial force)."""
-    from series_check import assert_same_series, read_series
+    from series_check import assert_same_series, serial_and_parallel
 
-    rows = {}
-    for n in (1, 2):
-        res = run_constrict(NECK_QUICK, tmp_path / f"np{n}", nprocs=n)
-        assert res.returncode == 0, f"-n {n}: {res.stderr[-2000:]}"
-        rows[n] = read_series(tmp_path / f"np{n}" / "series_3d.csv")
+    rows = serial_and_parallel(run_constrict, NECK_QUICK, tmp_path)
     assert_same_series(rows[1], rows[2])
     assert float(rows[2][-1]["collar_radius_nm"]) == pytest.approx(19.0, abs=1e-6)   # the last target
 
