@@ -1,7 +1,7 @@
 """The 3D tube in ALE statics (solvers/ale3d.py) against exact results and its axisymmetric twin.
 
-Marked slow: the ALE Jacobian takes 519 s to compile cold at -O1 (the module
-docstring says why), more than the default test run can spend. Run with
+Marked slow: the ALE model takes 526 s to build cold at -O1, almost all of it compiling its Jacobian
+(benchmarks/ale3d.md; solvers/ale3d.py says why), more than the default test run can spend. Run with
 ``.venv/bin/python -m pytest -m slow tests/test_ale3d.py``.
 
 Checks: the unpinched tube is the exact equilibrium cylinder (R = √(κ/2σ) =
