@@ -140,10 +140,7 @@ class MidEdgeRule:
     def __init__(self, V, X0, w, N, fixed_dofs, stiffness: float = 100.0):
         self.w, self.X0, self.N = w, X0, N
         self.stiffness = float(stiffness)
-        mesh = V.mesh
-        cell_map = mesh.topology.index_map(mesh.topology.dim)
-        cells = np.arange(cell_map.size_local + cell_map.num_ghosts, dtype=np.int32)
-        dofs = np.array([V.dofmap.cell_dofs(c) for c in cells]).reshape(-1, 6)
+        dofs = compat.cell_dofs(V)                  # all local cells, ghosts included: (cells, 6)
         edge = {}
         for k, (i, j) in enumerate(_P2_EDGE_VERTICES):
             for m, a, b in zip(dofs[:, 3 + k], dofs[:, i], dofs[:, j]):

@@ -150,6 +150,16 @@ def element_sizes(mesh, ref):
     return h_cell, 0.5 * (h_cell("+") + h_cell("-"))
 
 
+def cell_qualities(positions: np.ndarray, V_u) -> np.ndarray:
+    """q = 4√3 A / (a² + b² + c²) of the straight triangle through each owned cell's three vertices at
+    ``positions`` (local P2 nodes × 3 of ``V_u``): 1 equilateral, → 0 degenerate."""
+    n_cells = V_u.mesh.topology.index_map(2).size_local
+    corners = positions[compat.cell_dofs(V_u)[:n_cells, :3]]          # (cells, 3 vertices, 3)
+    e = corners[:, [1, 2, 0]] - corners                                 # the three edges
+    area = 0.5 * np.linalg.norm(np.cross(e[:, 0], -e[:, 2]), axis=1)
+    return 4.0 * math.sqrt(3.0) * area / np.einsum("cij,cij->c", e, e)
+
+
 def element_quality(positions: np.ndarray, V_u, comm) -> dict:
     """Shape quality of the deformed elements, over all processes.
 
@@ -160,10 +170,7 @@ def element_quality(positions: np.ndarray, V_u, comm) -> dict:
     from mpi4py import MPI
 
     n_cells = V_u.mesh.topology.index_map(2).size_local
-    corners = positions[compat.cell_dofs(V_u)[:n_cells, :3]]          # (cells, 3 vertices, 3)
-    e = corners[:, [1, 2, 0]] - corners                                 # the three edges
-    area = 0.5 * np.linalg.norm(np.cross(e[:, 0], -e[:, 2]), axis=1)
-    quality = 4.0 * math.sqrt(3.0) * area / np.einsum("cij,cij->c", e, e)
+    quality = cell_qualities(positions, V_u)
     q_min = comm.allreduce(float(quality.min()) if n_cells else 1.0, op=MPI.MIN)
     q_sum = comm.allreduce(float(quality.sum()), op=MPI.SUM)
     return {"min_element_quality": q_min, "mean_element_quality": q_sum / comm.allreduce(n_cells, op=MPI.SUM)}

@@ -17,7 +17,7 @@ model.reference_ring_radius = 20.0; model.set_control("radius")
 H = compat.form(model._hessian)
 V = model.V_u
 ncell = model.mesh.topology.index_map(2).size_local
-cd = np.array([V.dofmap.cell_dofs(c) for c in range(ncell)])
+cd = compat.cell_dofs(V)[:ncell]
 vertex = np.unique(cd[:, :3]); mid = np.unique(cd[:, 3:])
 fixed = set(model.bordered._bc_dofs.tolist())
 print("vertex nodes", len(vertex), "mid nodes", len(mid))

@@ -7,18 +7,17 @@ solvers/shell3d.element_quality).
 import numpy as np
 
 from save import build, args
+from constrict import compat
+from solvers.shell3d import cell_qualities
 
 data = np.load(args.get("states", "states.npz"))
 model = build(float(args.get("k", 1.0)))
 X = model.X0.x.array.reshape(-1, 3)
-ncell = model.mesh.topology.index_map(2).size_local
-vertices = np.array([model.V_u.dofmap.cell_dofs(c)[:3] for c in range(ncell)])
+vertices = compat.cell_dofs(model.V_u)[:model.mesh.topology.index_map(2).size_local, :3]
 for i in [int(s) for s in args.get("idx", "-1").split(",")]:
     x = X + data["w"][i].reshape(-1, 3)
     p = x[vertices]                                     # (cells, 3 vertices, xyz)
-    e = p[:, [1, 2, 0]] - p
-    area = 0.5 * np.linalg.norm(np.cross(e[:, 0], -e[:, 2]), axis=1)
-    q = 4 * np.sqrt(3) * area / np.einsum("cij,cij->c", e, e)
+    q = cell_qualities(x, model.V_u)
     z = p[:, :, 2]
     r = np.hypot(p[:, :, 0], p[:, :, 1])
     theta = np.unwrap(np.arctan2(p[:, :, 1], p[:, :, 0]), axis=1)
