@@ -11,9 +11,9 @@ element quality and the n = 1, 2 amplitudes of the collar ring.
 
 ``--stiffness k ...`` repeats each mesh for each mesh-equation stiffness k
 (pN/nm, ``fem.mesh_stiffness``); ``--tangential k_t ...`` adds at each radius
-the stability count (negative pivots beyond the border) of Hess Π + k_t
-∫|P_t δu|² dA for each k_t (pN/nm³): the tangential modes of the discrete
-physics that the mesh equation must out-stiffen (benchmarks/ale3d.md).
+the stability count (negative pivots beyond the border) and the lowest θ of
+the reduced tangent and of the penalty tangent Hess Π + k_t ∫|P_t δu|² dA
+for each k_t (pN/nm³) (solvers/ale3d.py, "Stability").
 
 Run alone on the machine (timings):
 
@@ -96,13 +96,23 @@ def run_mesh(size: float, collar_size: float, radii, step: float, overrides, sti
 
 
 def tangential_counts(model, tangential) -> dict:
-    """{k_t: negative pivots beyond the border} at the current state; the config's k_t restored."""
-    default = float(model.tangential_stiffness.value)
+    """{"reduced": negatives beyond the border of the reduced tangent, k_t: those of the penalty tangent
+    at each k_t} at the current state, with the lowest θ of each (pN/nm³); the config's tangent and
+    k_t restored. Empty when ``tangential`` is."""
+    if not tangential:
+        return {}
+    default_kind, default_kt = model.stability_tangent, float(model.tangential_stiffness.value)
     counts = {}
-    for k_t in tangential:
-        model.tangential_stiffness.value = k_t
-        counts[k_t] = model.stability().excess
-    model.tangential_stiffness.value = default
+    try:
+        model.set_stability_tangent("reduced")
+        counts["reduced"] = (model.stability().excess, model.lowest_mode()[0].value)
+        model.set_stability_tangent("penalty")
+        for k_t in tangential:
+            model.tangential_stiffness.value = k_t
+            counts[k_t] = (model.stability().excess, model.lowest_mode()[0].value)
+    finally:
+        model.tangential_stiffness.value = default_kt
+        model.set_stability_tangent(default_kind)
     return counts
 
 
@@ -124,16 +134,17 @@ def table(results, radii) -> str:
 
 
 def count_table(results, radii, tangential) -> str:
-    """Negative pivots beyond the border per k_t (rows) at each radius reached (columns)."""
+    """Negative pivots beyond the border and lowest θ per tangent (rows) at each radius reached (columns)."""
     if not tangential:
         return ""
-    lines = ["| mesh (nm) | k (pN/nm) | k_t (pN/nm³) | " + " | ".join(f"r = {r:g}" for r in radii) + " |",
+    lines = ["| mesh (nm) | k (pN/nm) | tangent | " + " | ".join(f"r = {r:g}" for r in radii) + " |",
              "|---|---|---|" + "---|" * len(radii)]
     for res in results:
-        for k_t in tangential:
-            cells = [str(p["excess"][k_t]) if i < len(res["points"]) else "not reached"
-                     for i, p in enumerate(res["points"] + [None] * (len(radii) - len(res["points"])))]
-            lines.append(f"| {res['size']:g} / {res['collar_size']:g} | {res['k']:g} | {k_t:g} | "
+        for key in ["reduced", *tangential]:
+            cells = [f"{p['excess'][key][0]}, θ {p['excess'][key][1]:.3e}" if p is not None else "not reached"
+                     for p in res["points"] + [None] * (len(radii) - len(res["points"]))]
+            label = "reduced" if key == "reduced" else f"penalty, k_t = {key:g} pN/nm³"
+            lines.append(f"| {res['size']:g} / {res['collar_size']:g} | {res['k']:g} | {label} | "
                          + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -165,7 +176,7 @@ def main(argv=None):
     text = table(results, args.radii)
     counts = count_table(results, args.radii, args.tangential)
     if counts:
-        text += "\n\nStability count, negative pivots beyond the border:\n\n" + counts
+        text += "\n\nStability: negative pivots beyond the border, lowest θ (pN/nm³):\n\n" + counts
     stops = [f"- mesh {r['size']:g}/{r['collar_size']:g}, k = {r['k']:g} stopped {r['stopped']}"
              for r in results if r["stopped"]]
     print(text)

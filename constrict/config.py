@@ -655,10 +655,18 @@ class Neck3dFemSection:
     mesh_stiffness: float = param(1.0, type=float, units="pN/nm", gt=0.0, le=1e3,
                                   doc='"ale": scale k of the mesh equation (does not enter the physics)')
     tangential_stiffness: float = param(100.0, type=float, units="pN/nm³", gt=0.0, le=1e5,
-                                        doc='"ale": penalty k_t on tangential motion in the stability tangent')
+                                        doc='"ale": penalty k_t on tangential motion in the stability tangent '
+                                            '(ale_stability = "penalty")')
     midedge_stiffness: float = param(100.0, type=float, units="pN/nm", ge=0.0, le=1e5,
                                      doc='"ale": k_e holding each P2 mid-edge node at its edge chord\'s midpoint '
                                          '(tangentially; 0: off, the harmonic mesh equation alone)')
+    ring_stiffness: float = param(100.0, type=float, units="pN/nm", ge=0.0, le=1e5,
+                                  doc='"ale": k_r holding the collar ring\'s nodes at the collar height (meridionally; '
+                                      '0: off)')
+    ale_stability: str = param("reduced", type=str, choices=("reduced", "penalty"),
+                               doc='"ale": the stability tangent: "reduced" (the Hessian on the motions the mesh '
+                                   'rules allow: a saddle point, no parameter) or "penalty" (Hessian + '
+                                   'tangential_stiffness on all tangential motion)')
     shear_modulus: float = param(1.0, type=float, units="pN/nm", ge=0.0, le=TENSION_MAX,
                                  doc="μ0 of the shear stabilisation (updated reference: the last converged state)")
     shear_projection: str = param("tangential", type=str, choices=("tangential", "none"),

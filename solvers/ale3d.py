@@ -62,13 +62,23 @@ chord, in their tangent plane), and the harmonic equation moves the vertices
 only (it is still assembled over all nodes; the rule's stiffness, 100 pN/nm,
 dominates it on the mid-edge rows). Measured in benchmarks/ale3d.md.
 
-Stability: the Hessian of Π (symmetric: a conservative load) plus a penalty
-k_t ∫ |δu − (δu·n)n|² dA on tangential motion, which lifts the mesh's
-zero-energy reparametrisations (and the tangential modes the C0 interior
-penalty makes slightly indefinite) and leaves normal modes alone: no area
-constraint ties a normal motion to a tangential one here.  Stable when the
-factorization has no negative pivot (one under radius control, the bordered
-constraint).
+The collar ring's nodes follow a rule too (:class:`RingRule`: at the collar's height z_c): radius
+control holds their mean radius, and the band acts at the current height, so the ring must stay
+under the band, whatever the mesh equation does along the tube.
+
+Stability (``stability_tangent``): the state is a minimum of Π over shapes, and in this model a
+shape change δa N̂ carries the tangential motion its mesh rules give it: δu ∈ ker C, C the mesh rows
+of the Newton Jacobian (the harmonic equation, the mid-edge and ring rules; two rows per free node
+in its tangent plane). "reduced" counts the negative pivots of the saddle point
+[[Hess Π, Cᵀ], [C, 0]] (Hess Π symmetric: a conservative load), which exceed C's rows by the
+number of energy-lowering shape changes (:class:`solvers.stability.ReducedInertia`): no parameter
+enters. The older "penalty" tangent, Hess Π + k_t ∫|δu − (δu·n)n|² dA, lifts every tangential
+motion, the part a shape change needs as well, so its verdict and θ depend on k_t. Measured at a
+collar radius of 11.2 nm (quick mesh; benchmarks/ale3d.md): "penalty" counts 109 tangential
+negatives at k_t = 100 pN/nm³ and none at 10⁴, with lowest θ 1.73e-3 and 2.33e-3 pN/nm³; "reduced"
+counts none, θ 1.67e-3 pN/nm³ (the n = 1 pair in both). Stable
+when the negative pivots equal C's rows ("reduced") or zero ("penalty"), plus one under radius
+control (the bordered constraint).
 """
 from __future__ import annotations
 
@@ -86,7 +96,10 @@ from solvers.shell3d import PETSC_PREFIX, BandLoad, ShellModel, chart_measures, 
 from weakforms import collar as collar_band
 from weakforms import helfrich as hf
 
-__all__ = ["SpatialCollar", "MidEdgeRule", "AleShellModel"]
+__all__ = ["SpatialCollar", "MidEdgeRule", "RingRule", "AleShellModel", "STABILITY_TANGENTS"]
+
+#: the tangents of :meth:`AleShellModel.stability` (module docstring, "Stability")
+STABILITY_TANGENTS = ("reduced", "penalty")
 
 #: basix's P2 triangle: dofs 3, 4, 5 sit on the edges (1, 2), (0, 2), (0, 1) of the vertex dofs 0, 1, 2
 _P2_EDGE_VERTICES = ((1, 2), (0, 2), (0, 1))
@@ -185,21 +198,77 @@ class MidEdgeRule:
         A.assemble()
 
 
+class RingRule:
+    """The mesh rule of the collar ring's nodes: each stays at the collar's height z_c, moving only
+    around the neck and across it. The meridional part of the mesh equation on those nodes is replaced
+    by the nodal force k_r (I − N̂N̂ᵀ) e_z (z − z_c) (``stiffness`` k_r, pN/nm): no part along N̂, so the
+    shape equation is not touched.
+
+    Why: radius control holds the mean radius of the chart's ring nodes (the collar radius), and
+    the collar band acts at the current height z_c (:class:`SpatialCollar`). Nothing else ties the
+    one to the other: a mesh equation that lets the mesh slide along the tube (measured:
+    benchmarks/ale3d.md) would hold the radius somewhere beside the collar and report a wrong line
+    load. With the rule, the ring measures the neck under the collar, and the refined band of the
+    chart stays there. ``stiffness`` 0 turns it off. Not a form: :class:`solvers.newton.NewtonSolver`
+    ``nodal``.
+    """
+
+    def __init__(self, V, X0, w, N, nodes, height, stiffness: float = 100.0):
+        self.X0, self.w, self.N = X0, w, N
+        self.nodes = np.asarray(nodes, dtype=np.int64)
+        self.height = height                    # fem.Constant: the collar's z_c (nm)
+        self.stiffness = float(stiffness)
+        index_map = V.dofmap.index_map
+        n_all = index_map.size_local + index_map.num_ghosts
+        self._global = index_map.local_to_global(np.arange(n_all, dtype=np.int32)).astype(PETSc.IntType)
+
+    def _directions(self):
+        """(I − N̂N̂ᵀ) e_z per node."""
+        n = self.N.x.array.reshape(-1, 3)[self.nodes]
+        return np.array([0.0, 0.0, 1.0])[None, :] - n[:, 2:3] * n
+
+    def add_residual(self, b):
+        """b ← b + k_r (I − N̂N̂ᵀ) e_z (z − z_c) on the ring nodes' rows."""
+        if self.stiffness == 0.0 or not len(self.nodes):
+            return
+        z = (self.X0.x.array + self.w.x.array).reshape(-1, 3)[self.nodes, 2]
+        gap = z - float(self.height.value)
+        b.array.reshape(-1, 3)[self.nodes] += self.stiffness * gap[:, None] * self._directions()
+
+    def add_jacobian(self, A):
+        """A ← A + k_r (I − N̂N̂ᵀ) e_z e_zᵀ on each ring node's block."""
+        if self.stiffness == 0.0:
+            return
+        comp = np.arange(3, dtype=PETSc.IntType)
+        for node, d in zip(self.nodes, self._directions()):
+            rows = 3 * self._global[node] + comp
+            block = np.zeros((3, 3))
+            block[:, 2] = self.stiffness * d
+            A.setValues(rows, rows, block.ravel(), addv=PETSc.InsertMode.ADD_VALUES)
+        A.assemble()
+
+
 class AleShellModel(ShellModel):
     """:class:`solvers.shell3d.ShellModel` in ALE statics (module docstring): u ∈ [P2]³ only,
     tension σ uniform, the collar a :class:`SpatialCollar`.
 
     ``mesh_stiffness`` k (pN/nm) scales the mesh equation; it does not enter the
     physics.  ``tangential_stiffness`` k_t (pN/nm³) is the stability penalty.
-    ``midedge_stiffness`` k_e (pN/nm) holds the mid-edge nodes to :class:`MidEdgeRule`.
+    ``midedge_stiffness`` k_e (pN/nm) holds the mid-edge nodes to :class:`MidEdgeRule`, ``ring_stiffness``
+    k_r (pN/nm) the collar ring's to :class:`RingRule`; ``stability_tangent`` "reduced" or "penalty"
+    (:meth:`stability`).
     The collar dict's ``position`` is the band's height z_c (nm).
     """
 
     def __init__(self, chart, embedding, coordinate, membrane, fem_options, edges: dict, collar: dict,
                  comm=None, mesh_stiffness: float = 1.0, tangential_stiffness: float = 100.0,
-                 midedge_stiffness: float = 100.0):
+                 midedge_stiffness: float = 100.0, stability_tangent: str = "reduced", ring_stiffness: float = 100.0):
+        self._stability_tangent = None
+        self.set_stability_tangent(stability_tangent)
+        self._mesh_jacobian = None
         self._mesh_stiffness = float(mesh_stiffness)
         self._midedge_stiffness = float(midedge_stiffness)
+        self._ring_stiffness = float(ring_stiffness)
         self._tangential_stiffness = float(tangential_stiffness)
         super().__init__(chart, embedding, coordinate, membrane, fem_options, edges, collar, comm=comm)
         self.relax_passes = 0           # nothing to relax: no shear stabilisation
@@ -236,6 +305,7 @@ class AleShellModel(ShellModel):
         h_cell, h_edge = element_sizes(mesh, ref)
         const = lambda v: fem.Constant(mesh, PETSc.ScalarType(v))  # noqa: E731
         self.tension = const(self.sigma)
+        self.V_dg0 = compat.dg0_space(mesh)
         self.mesh_stiffness = const(self._mesh_stiffness)
         self.tangential_stiffness = const(self._tangential_stiffness)
 
@@ -281,7 +351,6 @@ class AleShellModel(ShellModel):
             "area": compat.form(kin.area_density * dx),
             "collar_volume": compat.form(self.collar.energy(x, kin, dx, unit)),
         }
-        self.V_dg0 = compat.dg0_space(mesh)
         q = ufl.TestFunction(self.V_dg0)
         self._cell_H = compat.form(kin.mean_curvature * kin.area_density * q * dx)
         self._cell_A = compat.form(kin.area_density * q * dx)
@@ -289,8 +358,11 @@ class AleShellModel(ShellModel):
     def _make_newton(self, options: dict):
         self.midedge_rule = MidEdgeRule(self.V_u, self.X0, self.w, self.N, self.fixed_dofs,
                                         self._midedge_stiffness)
+        self.ring_rule = RingRule(self.V_u, self.X0, self.w, self.N, self._ring_nodes, self.collar.position,
+                                  self._ring_stiffness)
+        self.mesh_rules = [self.midedge_rule, self.ring_rule]
         return NewtonSolver(self.residual_form, self.jacobian_form, self.w, self.bcs, prefix=PETSC_PREFIX,
-                            options=options, extra=[self.mesh_forms], nodal=[self.midedge_rule])
+                            options=options, extra=[self.mesh_forms], nodal=self.mesh_rules)
 
     # ------------------------------------------------------------- solving
     def accept(self):
@@ -327,24 +399,86 @@ class AleShellModel(ShellModel):
 
     # ------------------------------------------------------------ stability
     def stability(self):
-        """Inertia of Hess Π + k_t ∫|P_t δu|² dA at the current state (module docstring; collective).
+        """Inertia of the stability tangent at the current state (collective; module docstring).
 
-        Stable: no negative pivot (one under radius control: the bordered constraint)."""
-        from solvers.stability import InertiaCheck
+        ``stability_tangent`` "reduced": Hess Π on the motions the mesh rules allow, the saddle point
+        of :class:`solvers.stability.ReducedInertia` with C the mesh rows of the Newton Jacobian
+        (:meth:`mesh_rule_rows`): stable when the negative pivots equal C's rows (+1 under radius
+        control). "penalty": Hess Π + k_t ∫|P_t δu|² dA, stable with no negative pivot (+1).
+        """
+        from solvers.stability import InertiaCheck, ReducedInertia
 
         if self._inertia is None:
-            v, du = ufl.TestFunction(self.V_u), ufl.TrialFunction(self.V_u)
-            kin = self._kinematics
-            n = kin.normal
+            if self._stability_tangent == "reduced":
+                self._inertia = ReducedInertia([compat.form(self._hessian)], self.bcs, self.mesh_rule_rows,
+                                               self.comm, prefix=PETSC_PREFIX + "ale_stability_")
+            else:
+                v, du = ufl.TestFunction(self.V_u), ufl.TrialFunction(self.V_u)
+                n = self._kinematics.normal
 
-            def tangential(f):
-                return f - ufl.dot(f, n) * n
-            penalty = (self.tangential_stiffness * ufl.dot(tangential(du), tangential(v))
-                       * kin.area_density * self._dx)
-            self._inertia = InertiaCheck([compat.form(self._hessian), compat.form(penalty)], self.bcs, 0, self.comm,
-                                         prefix=PETSC_PREFIX + "ale_stability_")
+                def tangential(f):
+                    return f - ufl.dot(f, n) * n
+                penalty = (self.tangential_stiffness * ufl.dot(tangential(du), tangential(v))
+                           * self._kinematics.area_density * self._dx)
+                self._inertia = InertiaCheck([compat.form(self._hessian), compat.form(penalty)], self.bcs, 0,
+                                             self.comm, prefix=PETSC_PREFIX + "ale_stability_")
         border = self._radius_constraint()[1] if self.control == "radius" else None
         return self._inertia.count(border)
+
+    @property
+    def stability_tangent(self) -> str:
+        """The tangent of :meth:`stability`: "reduced" or "penalty"."""
+        return self._stability_tangent
+
+    def set_stability_tangent(self, kind: str):
+        """Choose the tangent of :meth:`stability`: "reduced" or "penalty" (its next call rebuilds it)."""
+        if kind not in STABILITY_TANGENTS:
+            raise ValueError(f"stability_tangent must be one of {STABILITY_TANGENTS}, got {kind!r}")
+        if kind != self._stability_tangent and getattr(self, "_inertia", None) is not None:
+            self._inertia.destroy()
+            self._inertia = None
+        self._stability_tangent = kind
+
+    def mesh_rule_rows(self):
+        """C = Tᵀ ∂(mesh equation + mid-edge rule)/∂u at the current state: two rows per node that
+        Dirichlet conditions leave free, T = (T₁, T₂) an orthonormal basis of the plane across N̂ at
+        the node (the mesh rows of the Newton Jacobian, in the tangent plane where they act; Dirichlet
+        columns zero). A PETSc Mat, new at each call (collective)."""
+        if self._mesh_jacobian is None:
+            self._mesh_jacobian = fem_petsc.create_matrix(self.mesh_forms[1])
+        J = self._mesh_jacobian
+        J.zeroEntries()
+        fem_petsc.assemble_matrix(J, self.mesh_forms[1], self.bcs, diagonal=0.0)
+        J.assemble()
+        for rule in self.mesh_rules:
+            rule.add_jacobian(J)
+        T = self._tangent_rows()
+        C = T.matMult(J)
+        T.destroy()
+        return C
+
+    def _tangent_rows(self):
+        """The (2 free owned nodes) × (unknowns) matrix of rows T₁ᵀ, T₂ᵀ per free owned node."""
+        index_map = self.V_u.dofmap.index_map
+        owned = index_map.size_local
+        fixed = set((np.asarray(self.fixed_dofs) // 3).tolist())
+        nodes = np.array([i for i in range(owned) if i not in fixed], dtype=np.int64)
+        n = self.N.x.array.reshape(-1, 3)[nodes]
+        seed = np.eye(3)[np.argmin(np.abs(n), axis=1)]        # the axis least aligned with N̂
+        t1 = seed - np.sum(seed * n, axis=1)[:, None] * n
+        t1 /= np.linalg.norm(t1, axis=1)[:, None]
+        t2 = np.cross(n, t1)
+        rows_local = 2 * len(nodes)
+        first = self.comm.exscan(rows_local) or 0
+        T = PETSc.Mat().createAIJ(((rows_local, None), (3 * owned, None)), nnz=(3, 0), comm=self.comm)
+        T.setUp()
+        cols = 3 * index_map.local_to_global(nodes.astype(np.int32)).astype(PETSc.IntType)
+        comp = np.arange(3, dtype=PETSc.IntType)
+        for k, (c, a, b) in enumerate(zip(cols, t1, t2)):
+            T.setValues([first + 2 * k], c + comp, a)
+            T.setValues([first + 2 * k + 1], c + comp, b)
+        T.assemble()
+        return T
 
     # ---------------------------------------------------------------- output
     def _surface(self, points: np.ndarray):

@@ -45,7 +45,7 @@ from solvers.newton import projected_options
 
 log = logging.getLogger(__name__)
 
-__all__ = ["Inertia", "InertiaCheck", "LowestMode"]
+__all__ = ["Inertia", "InertiaCheck", "LowestMode", "ReducedInertia"]
 
 
 @dataclass(frozen=True)
@@ -126,12 +126,8 @@ class InertiaCheck:
             self.ksp.setFromOptions()
         self._solution = None
 
-    def count(self, border=None) -> Inertia:
-        """The inertia at the current state of the form's coefficients (collective).
-
-        ``border``: the gradient g (PETSc Vec, zero at Dirichlet dofs) of a scalar constraint whose
-        multiplier is an extra unknown (displacement control), or None.
-        """
+    def assemble(self):
+        """The tangent at the current state of the forms' coefficients: the sum of the forms (collective)."""
         A = self.matrix
         A.zeroEntries()
         fem_petsc.assemble_matrix(A, self.forms[0], self.bcs)
@@ -144,6 +140,24 @@ class InertiaCheck:
             A.axpy(1.0, extra, structure=PETSc.Mat.Structure.SUBSET_NONZERO_PATTERN if self._merged
                    else PETSc.Mat.Structure.DIFFERENT_NONZERO_PATTERN)
         self._merged = True
+        return A
+
+    @property
+    def operator(self):
+        """The matrix factored by the last :meth:`count` (the tangent; a saddle point in subclasses)."""
+        return self.matrix
+
+    def count(self, border=None) -> Inertia:
+        """The inertia at the current state of the form's coefficients (collective).
+
+        ``border``: the gradient g (PETSc Vec, zero at Dirichlet dofs) of a scalar constraint whose
+        multiplier is an extra unknown (displacement control), or None.
+        """
+        A = self.assemble()
+        return self._factor_count(A, border, self.constraint_rows)
+
+    def _factor_count(self, A, border, expected: int) -> Inertia:
+        """LDLᵀ of the symmetric A, its inertia, and the border's Schur complement (module docstring)."""
         A.setOption(PETSc.Mat.Option.SYMMETRIC, True)
         with projected_options(self.prefix, self.defaults):
             self.ksp.setFromOptions()
@@ -151,9 +165,8 @@ class InertiaCheck:
             self.ksp.setUp()
         pc = self.ksp.getPC()
         negative, zero, positive = pc.getFactorMatrix().getInertia()
-        expected = self.constraint_rows
         if border is not None:
-            if self._solution is None:
+            if self._solution is None or self._solution.getSize() != border.getSize():
                 self._solution = border.duplicate()
             self.ksp.solve(border, self._solution)
             schur = -border.dot(self._solution)          # the border's Schur complement −gᵀA⁻¹g
@@ -179,7 +192,7 @@ class InertiaCheck:
         θ is the Rayleigh quotient xᵀAx / xᵀMx. Stops when ‖Ax − θMx‖ ≤ rtol‖Ax‖. ``start``: the first
         iterate (a Vec of the unknowns' layout; make it partition-independent for reproducible runs).
         """
-        A = self.matrix
+        A = self.operator
         x = A.createVecRight()
         if start is not None:
             x.setArray(start.getArray(readonly=True)[: x.getLocalSize()])
@@ -228,9 +241,9 @@ class InertiaCheck:
         """
         from slepc4py import SLEPc
 
-        eps = SLEPc.EPS().create(self.matrix.getComm())
+        eps = SLEPc.EPS().create(self.operator.getComm())
         eps.setOptionsPrefix(self.prefix + "eps_")
-        eps.setOperators(self.matrix, mass)
+        eps.setOperators(self.operator, mass)
         eps.setProblemType(SLEPc.EPS.ProblemType.GNHEP)
         eps.setDimensions(count, max(2 * count + 1, count + 15))
         eps.setTarget(target)
@@ -248,7 +261,7 @@ class InertiaCheck:
             eps.solve()
         pairs = []
         for i in range(min(eps.getConverged(), count)):
-            vec = self.matrix.createVecRight()
+            vec = self.operator.createVecRight()
             value = eps.getEigenpair(i, vec)
             pairs.append((float(value.real), vec))
         eps.destroy()
@@ -261,3 +274,116 @@ class InertiaCheck:
             extra.destroy()
         if self._solution is not None:
             self._solution.destroy()
+
+
+class ReducedInertia(InertiaCheck):
+    """The inertia of a symmetric Hessian H reduced onto the kernel of constraint rows C that carry
+    no energy of their own (a rule the unknowns must follow, e.g. how an ALE mesh moves with the
+    shape): the saddle point
+
+        K = [ H   Cᵀ ]      In(K) = In(ZᵀHZ) + (m, m, 0)   (C of full row rank m, Z a basis of
+            [ C   0  ]      ker C; Gould 1985, as the module docstring)
+
+    so the state is stable on ker C iff K has m negative pivots (m + 1 bordered) and no zero one.
+    No penalty weight enters: the count is that of ZᵀHZ exactly, one LDLᵀ of K.
+
+    ``constraint()`` returns the assembled C at the current state (PETSc Mat: its rows the
+    constraints, its columns the unknowns' layout, zero on Dirichlet columns). The unknowns' Vecs
+    (border, mass, start, returned modes) stay in H's layout; K is the nest [[H, Cᵀ], [C, 0]]
+    converted to AIJ, whose local rows are each process's H rows, then its C rows.
+    """
+
+    def __init__(self, hessian_form, bcs, constraint, comm, prefix: str = "stability_"):
+        super().__init__(hessian_form, bcs, 0, comm, prefix)
+        self.constraint = constraint
+        self._saddle = None
+        self._constraint_local = 0
+
+    @property
+    def operator(self):
+        return self._saddle
+
+    def count(self, border=None) -> Inertia:
+        H = self.assemble()
+        C = self.constraint()
+        if self._saddle is not None:
+            self._saddle.destroy()
+        self._saddle = _saddle_matrix(H, C)
+        self._constraint_local = C.getLocalSize()[0]
+        rows = C.getSize()[0]
+        C.destroy()
+        return self._factor_count(self._saddle, None if border is None else self._pad(border), rows)
+
+    def _pad(self, vec):
+        """A Vec of H's layout extended by zeros on the constraint rows (K's layout)."""
+        out = self._saddle.createVecRight()
+        out.set(0.0)
+        n = vec.getLocalSize()
+        out.array[:n] = vec.array_r
+        return out
+
+    def _restrict(self, vec):
+        """The H part of a Vec of K's layout (a new Vec)."""
+        out = self.matrix.createVecRight()
+        out.array[:] = vec.array_r[: out.getLocalSize()]
+        return out
+
+    def _pad_matrix(self, mass):
+        """[[mass, 0], [0, 0]] in K's layout."""
+        zero = _zero_diagonal(self._constraint_local, mass.getComm())
+        padded = PETSc.Mat().createNest([[mass, None], [None, zero]], comm=mass.getComm())
+        padded.convert("aij")                   # in place (petsc4py's convert without ``out``)
+        zero.destroy()
+        return padded
+
+    def lowest_mode(self, mass, border=None, start=None, max_it: int = 60, rtol: float = 1e-6) -> LowestMode:
+        """:meth:`InertiaCheck.lowest_mode` on K (the constrained pencil on ker C); the mode in H's layout."""
+        padded = self._pad_matrix(mass)
+        try:
+            mode = super().lowest_mode(padded, None if border is None else self._pad(border),
+                                       None if start is None else self._pad(start), max_it, rtol)
+        finally:
+            padded.destroy()
+        vector = self._restrict(mode.vector)
+        mode.vector.destroy()
+        return LowestMode(mode.value, vector, mode.residual, mode.iterations)
+
+    def eigenpairs(self, mass, count: int, target: float = 0.0) -> list:
+        """:meth:`InertiaCheck.eigenpairs` on K; the vectors in H's layout."""
+        padded = self._pad_matrix(mass)
+        try:
+            pairs = super().eigenpairs(padded, count, target)
+        finally:
+            padded.destroy()
+        out = []
+        for value, vec in pairs:
+            out.append((value, self._restrict(vec)))
+            vec.destroy()
+        return out
+
+    def destroy(self):
+        super().destroy()
+        if self._saddle is not None:
+            self._saddle.destroy()
+
+
+def _zero_diagonal(local_rows: int, comm):
+    """A square AIJ matrix with explicit zeros on its diagonal (a nest's empty diagonal block: a None
+    there crashes MatConvert, and the factorization keeps the zero pivots' places)."""
+    Z = PETSc.Mat().createAIJ(((local_rows, None), (local_rows, None)), nnz=(1, 0), comm=comm)
+    Z.setUp()
+    for i in range(*Z.getOwnershipRange()):
+        Z.setValue(i, i, 0.0)
+    Z.assemble()
+    return Z
+
+
+def _saddle_matrix(H, C):
+    """The AIJ matrix [[H, Cᵀ], [C, 0]] (a new Mat)."""
+    CT = C.transpose(PETSc.Mat())
+    zero = _zero_diagonal(C.getLocalSize()[0], H.getComm())
+    K = PETSc.Mat().createNest([[H, CT], [C, zero]], comm=H.getComm())
+    K.convert("aij")                            # in place (petsc4py's convert without ``out``)
+    CT.destroy()
+    zero.destroy()
+    return K

@@ -76,7 +76,9 @@ def build_model(cfg, comm=None):
         return ale3d.AleShellModel(chart, profile.embedding(), profile.coordinate(), cfg.membrane, cfg.fem, edges,
                                    collar, comm=comm, mesh_stiffness=cfg.fem.mesh_stiffness,
                                    tangential_stiffness=cfg.fem.tangential_stiffness,
-                                   midedge_stiffness=cfg.fem.midedge_stiffness)
+                                   midedge_stiffness=cfg.fem.midedge_stiffness,
+                                   ring_stiffness=cfg.fem.ring_stiffness,
+                                   stability_tangent=cfg.fem.ale_stability)
     return shell3d.ShellModel(chart, profile.embedding(), profile.coordinate(), cfg.membrane, cfg.fem,
                               edges, collar, comm=comm)
 

@@ -8,8 +8,9 @@ Checks: the unpinched tube is the exact equilibrium cylinder (R = √(κ/2σ) =
 20 nm, axial force πκ/R + 2πσR = 50.27 pN) to its discretisation error; the
 collar potential V_c is the weighted enclosed volume; the line load at
 collar radius 15 nm agrees with the axisymmetric model of the same problem;
-radius and pressure control land on the same state; the stability count on
-states of known verdict, and its independence of the tangential penalty.
+radius and pressure control land on the same state; the stability count of
+the reduced tangent on states of known verdict, and the penalty tangent's
+agreement where it has no tangential negatives.
 """
 from __future__ import annotations
 
@@ -112,21 +113,24 @@ def test_ale_tube_passes_the_old_stall_and_keeps_its_mesh_rule(ale_tube):
 
 
 def test_ale_stability_count(ale_tube):
-    """The unpinched tube is stable (no negative pivot; one, the border, under radius control); with
-    the tension made −2 pN/nm it is not (bending, κq⁴ + σq² < 0, cannot hold wavenumbers below
-    √(|σ|/κ) = 0.11/nm: the n = 1, 2 modes of the R = 20 nm tube). At a collar radius of 15 nm the
-    count is the same for the tangential penalty k_t = 100 and 10⁴ pN/nm³ (stable), and the softest
-    mode is the n = 1 pair with its motion normal (measured at k_t = 1: 3 tangential negatives at
-    17 nm, 441 at 14.25 nm; none from k_t = 100 on)."""
+    """The reduced tangent (the default, no parameter): the unpinched tube is stable (negative pivots
+    = the mesh rows, two per free node, plus the border under radius control); with the tension made
+    −2 pN/nm it is not (bending, κq⁴ + σq² < 0, cannot hold wavenumbers below √(|σ|/κ) = 0.11/nm: the
+    n = 1, 2 modes of the R = 20 nm tube). At a collar radius of 15 nm it is stable and its softest
+    mode is the n = 1 pair, θ > 0. The penalty tangent agrees on the verdict there for k_t = 100 and
+    10⁴ pN/nm³ (measured: it counts tangential negatives below 12 nm at k_t = 100, the reduced one none;
+    benchmarks/ale3d.md)."""
     from solvers.continuation import StepRules, natural_parameter
 
     cfg, model, start = ale_tube
     model.restore(start)
     model.set_control("pressure")
-    assert model.stability().stable
-    model.set_control("radius")
     inertia = model.stability()
-    assert inertia.stable and inertia.negative == 1
+    free_nodes = inertia.expected // 2
+    assert inertia.stable and inertia.expected == 2 * free_nodes and free_nodes > 5000
+    model.set_control("radius")
+    bordered = model.stability()
+    assert bordered.stable and bordered.expected == inertia.expected + 1
     model.set_control("pressure")
     model.tension.value = -2.0
     try:
@@ -136,15 +140,17 @@ def test_ale_stability_count(ale_tube):
     model.set_control("radius")
     for _ in natural_parameter(model, model.ring_radius(), 15.0, StepRules(1.0, 0.01, 1.0)):
         pass
-    counts = {}
-    for k_t in (100.0, 1e4):
-        model.tangential_stiffness.value = k_t
-        counts[k_t] = model.stability().negative
-    model.tangential_stiffness.value = cfg.fem.tangential_stiffness
-    assert counts[100.0] == counts[1e4] == 1
-    model.stability()
+    assert model.stability().stable
     mode, shape = model.lowest_mode(max_it=60)
-    assert mode.value > 0 and shape["mode_number"] == 1 and shape["normal_fraction"] > 0.99
+    assert mode.value > 0 and shape["mode_number"] == 1
+    model.set_stability_tangent("penalty")
+    try:
+        for k_t in (100.0, 1e4):
+            model.tangential_stiffness.value = k_t
+            assert model.stability().negative == 1
+    finally:
+        model.tangential_stiffness.value = cfg.fem.tangential_stiffness
+        model.set_stability_tangent(cfg.fem.ale_stability)
 
 
 ALE_QUICK = ["neck3d_tube_quick", "--set", 'fem.formulation="ale"', "--set", 'collar.direction="normal"',

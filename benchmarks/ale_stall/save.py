@@ -1,6 +1,6 @@
 """Drive the ALE tube (quick mesh by default) by radius control and save every converged state.
 
-    .venv/bin/python benchmarks/ale_stall/save.py rmin=14 step=0.5 k=1 out=states.npz [mesh=4 cmesh=1 midedge=0]
+    .venv/bin/python benchmarks/ale_stall/save.py rmin=14 step=0.5 k=1 out=states.npz [mesh=4 cmesh=1 midedge=0 ring=0 tangent=penalty]
 
 Saves w (displacement), N (the splitting field of the step), P (collar pressure) and r (target
 collar radius) per step, for the other scripts of this folder (``states=..., idx=...``).
@@ -24,14 +24,18 @@ g, c = cfg.geometry, cfg.collar
 
 def build(k=1.0):
     """The quick ALE tube with mesh stiffness k; the mid-edge rule's k_e from ``midedge=`` (pN/nm,
-    default 100; ``midedge=0``: the model before the rule, as the diagnostics of benchmarks/ale3d.md)."""
+    default 100; ``midedge=0``: the model before the rule, as the diagnostics of benchmarks/ale3d.md); the
+    ring rule's k_r from ``ring=`` (default 100, 0: off), the stability tangent from ``tangent=`` (reduced,
+    the default, or penalty)."""
     profile = surfaces.RevolvedProfile.cylinder(g.radius, g.tube_length)
     chart = charts.ring_annulus_chart(1.0, profile.outer_chart_radius, profile.chart_size(neck3d._size_function(cfg)),
                                       rings=[float(profile.chart_radius(c.position))])
     edges = {charts.INNER: shell3d.EdgeCondition(), charts.OUTER: shell3d.EdgeCondition()}
     collar = dict(position=c.position, width=c.height, edge_width=c.edge_width, nominal_height=c.height)
     return ale3d.AleShellModel(chart, profile.embedding(), profile.coordinate(), cfg.membrane, cfg.fem, edges, collar,
-                               mesh_stiffness=k, midedge_stiffness=float(args.get("midedge", 100.0)))
+                               mesh_stiffness=k, midedge_stiffness=float(args.get("midedge", 100.0)),
+                               stability_tangent=args.get("tangent", "reduced"),
+                               ring_stiffness=float(args.get("ring", 100.0)))
 
 if __name__ == "__main__":
     model = build(float(args.get("k", 1.0)))

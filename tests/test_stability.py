@@ -1,0 +1,114 @@
+"""The inertia tests of solvers/stability.py on a problem with a known spectrum (physics-free, fast).
+
+H = K − sM on the unit square, P2, u = 0 on the boundary: the Dirichlet Laplacian shifted by s, whose
+eigenvalues are π²(m² + n²) − s. Constrained to ker C with C the mean, ∫v dx = 0: the modes with a
+zero mean (m or n even) stay eigenmodes, and those with a mean (m, n both odd) mix; the constrained
+spectrum interlaces the free one (Gould 1985), and its lowest value is the (1, 2) pair's 5π², below
+the root ≈ 8.5π² of the secular equation Σ c²_mn/(λ_mn − μ) = 0 of the odd-odd modes.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from constrict import compat
+
+
+@pytest.fixture(scope="module")
+def shifted_laplacian():
+    import dolfinx.fem as fem
+    import dolfinx.fem.petsc as fem_petsc
+    import dolfinx.mesh as dmesh
+    import ufl
+    from mpi4py import MPI
+    from petsc4py import PETSc
+
+    mesh = dmesh.create_unit_square(MPI.COMM_WORLD, 12, 12)
+    V = compat.lagrange_space(mesh, 2)
+    u, v = ufl.TrialFunction(V), ufl.TestFunction(V)
+    shift = fem.Constant(mesh, PETSc.ScalarType(0.0))
+    form = compat.form((ufl.inner(ufl.grad(u), ufl.grad(v)) - shift * u * v) * ufl.dx)
+    facets = dmesh.locate_entities_boundary(mesh, 1, lambda x: np.full(x.shape[1], True))
+    dofs = fem.locate_dofs_topological(V, 1, facets)
+    bc = fem.dirichletbc(PETSc.ScalarType(0.0), dofs, V)
+    mean = fem_petsc.assemble_vector(compat.form(v * ufl.dx))
+    mean.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+    fem_petsc.set_bc(mean, [bc])
+
+    def constraint():
+        """C: the one row ∫v dx (zero on the Dirichlet columns), on the first process."""
+        first, last = mean.getOwnershipRange()
+        rows = 1 if mesh.comm.rank == 0 else 0
+        C = PETSc.Mat().createAIJ(((rows, 1), (last - first, mean.getSize())),
+                                  nnz=(mean.getSize(), mean.getSize()), comm=mesh.comm)
+        C.setUp()
+        values = mean.array_r
+        nonzero = np.flatnonzero(values)
+        C.setValues([0], (first + nonzero).astype(PETSc.IntType), values[nonzero])
+        C.assemble()
+        return C
+    return form, [bc], shift, constraint, mesh.comm, V
+
+
+@pytest.mark.parametrize("s, free, reduced", [
+    (1.2 * 2 * math.pi ** 2, 1, 0),     # between λ11 = 2π² and λ12 = 5π²: only the (1, 1) mode, which has a mean
+    (1.2 * 5 * math.pi ** 2, 3, 2),     # between 5π² and λ22 = 8π²: the (1, 2), (2, 1) pair as well, mean-free
+])
+def test_reduced_inertia_counts_the_constrained_negative_modes(shifted_laplacian, s, free, reduced):
+    """The free count (InertiaCheck) sees every mode below s; the reduced one (ReducedInertia, the saddle
+    [[H, Cᵀ], [C, 0]]) only those on ker C: negative pivots = 1 (C's row) + the constrained modes below
+    s, and no zero pivot."""
+    from solvers.stability import InertiaCheck, ReducedInertia
+
+    form, bcs, shift, constraint, comm, _ = shifted_laplacian
+    shift.value = s
+    plain = InertiaCheck(form, bcs, 0, comm, prefix="test_plain_")
+    saddle = ReducedInertia(form, bcs, constraint, comm, prefix="test_reduced_")
+    try:
+        assert plain.count().excess == free
+        inertia = saddle.count()
+        assert inertia.expected == 1 and inertia.zero == 0
+        assert inertia.excess == reduced
+    finally:
+        plain.destroy()
+        saddle.destroy()
+
+
+def test_reduced_lowest_mode_is_the_constrained_eigenpair(shifted_laplacian):
+    """Inverse iteration on the saddle's factors with the mass M: θ nearest zero of (H, M) on ker C.
+    With s = 0 that is the (1, 2) pair's 5π² (P2, h = 1/12: within 0.1 %), against the free 2π²; the
+    mode has a zero mean (to 1e-8 of its size) and comes back in H's layout. The start is random: the
+    all-ones default is symmetric under (x, y) → (1 − x, 1 − y), against which the (1, 2) pair is odd."""
+    import dolfinx.fem.petsc as fem_petsc
+    import ufl
+
+    from solvers.stability import InertiaCheck, ReducedInertia
+
+    form, bcs, shift, constraint, comm, V = shifted_laplacian
+    shift.value = 0.0
+    u, v = ufl.TrialFunction(V), ufl.TestFunction(V)
+    mass = fem_petsc.assemble_matrix(compat.form(u * v * ufl.dx), bcs, diagonal=0.0)
+    mass.assemble()
+    start = mass.createVecRight()       # random, the same on any partition
+    first, last = start.getOwnershipRange()
+    start.setArray(np.random.default_rng(1).uniform(-1.0, 1.0, start.getSize())[first:last])
+    plain = InertiaCheck(form, bcs, 0, comm, prefix="test_plain_")
+    saddle = ReducedInertia(form, bcs, constraint, comm, prefix="test_reduced_")
+    try:
+        plain.count()
+        assert plain.lowest_mode(mass, rtol=1e-8).value == pytest.approx(2 * math.pi ** 2, rel=1e-3)
+        saddle.count()
+        mode = saddle.lowest_mode(mass, start=start, rtol=1e-8)
+        assert mode.value == pytest.approx(5 * math.pi ** 2, rel=1e-3)
+        assert mode.vector.getSize() == mass.getSize()[0]
+        C = constraint()
+        row = C.createVecLeft()
+        C.mult(mode.vector, row)
+        assert abs(row.norm()) < 1e-8 * mode.vector.norm()
+    finally:
+        plain.destroy()
+        saddle.destroy()
+        mass.destroy()
+        start.destroy()
