@@ -660,6 +660,13 @@ class Neck3dFemSection:
     midedge_stiffness: float = param(100.0, type=float, units="pN/nm", ge=0.0, le=1e5,
                                      doc='"ale": k_e holding each P2 mid-edge node at its edge chord\'s midpoint '
                                          '(tangentially; 0: off, the harmonic mesh equation alone)')
+    mesh_equation: str = param("harmonic", type=str, choices=("harmonic", "stretched", "winslow"),
+                               doc='"ale": the mesh energy: "harmonic" (Dirichlet energy of the chart map) or '
+                                   '"stretched" (the chart stretched along the wide tube, so a narrowing neck '
+                                   'keeps isotropic elements; solvers/ale3d.py mesh_energy_density)')
+    slaved_midedges: bool = param(False, type=bool,
+                                  doc='"ale": the vertices solve the mesh energy\'s stationarity with the mid-edge '
+                                      'nodes following their chords (chain rule: solvers/ale3d.py SlavedMeshEquation)')
     ring_stiffness: float = param(100.0, type=float, units="pN/nm", ge=0.0, le=1e5,
                                   doc='"ale": k_r holding the collar ring\'s nodes at the collar height (meridionally; '
                                       '0: off)')

@@ -62,6 +62,19 @@ chord, in their tangent plane), and the harmonic equation moves the vertices
 only (it is still assembled over all nodes; the rule's stiffness, 100 pN/nm,
 dominates it on the mid-edge rows). Measured in benchmarks/ale3d.md.
 
+Options that take the tube further (benchmarks/ale3d.md, "Past 11 nm"; quick mesh). With
+``slaved_midedges`` the vertices solve the mesh energy's stationarity with the mid-edge nodes
+following their chords (:class:`SlavedMeshEquation`: the mid-edge rows' mesh force moves to their
+edge's vertices, by the chain rule) instead of its vertex rows alone; ``mesh_equation`` chooses
+the energy (:func:`mesh_energy_density`). Slaved, the harmonic tube reaches 9.44 nm, the
+"stretched" one 9.25 nm (line load within 0.02 % of the twin at 10 nm, element quality 0.63 there
+against 0.51), the "winslow" one 8.64 nm, against 11.0 nm unslaved; the price is the unpinched
+radius, 20.014 nm slaved (stretched, harmonic) and 19.955 nm (winslow) against 20.0007, so the
+default stays the harmonic, unslaved mesh. The stretched and Winslow energies need the slaving:
+without it the vertices, solving only their own rows while the mid-edge nodes sit off the
+energy's optimum, slid along the tube (−8 nm at a collar radius of 17 nm), taking the chart's
+refined band away from the collar.
+
 The collar ring's nodes follow a rule too (:class:`RingRule`: at the collar's height z_c): radius
 control holds their mean radius, and the band acts at the current height, so the ring must stay
 under the band, whatever the mesh equation does along the tube.
@@ -96,13 +109,56 @@ from solvers.shell3d import PETSC_PREFIX, BandLoad, ShellModel, chart_measures, 
 from weakforms import collar as collar_band
 from weakforms import helfrich as hf
 
-__all__ = ["SpatialCollar", "MidEdgeRule", "RingRule", "AleShellModel", "STABILITY_TANGENTS"]
+__all__ = ["SpatialCollar", "MidEdgeRule", "RingRule", "AleShellModel", "SlavedMeshEquation", "STABILITY_TANGENTS",
+           "MESH_EQUATIONS", "mesh_energy_density"]
 
 #: the tangents of :meth:`AleShellModel.stability` (module docstring, "Stability")
 STABILITY_TANGENTS = ("reduced", "penalty")
+#: the mesh energies of :func:`mesh_energy_density`
+MESH_EQUATIONS = ("harmonic", "stretched", "winslow")
 
 #: basix's P2 triangle: dofs 3, 4, 5 sit on the edges (1, 2), (0, 2), (0, 1) of the vertex dofs 0, 1, 2
 _P2_EDGE_VERTICES = ((1, 2), (0, 2), (0, 1))
+
+
+def mesh_energy_density(kind: str, x, xi, stretch=None, length: float = 20.0):
+    """The mesh energy per chart area and unit stiffness k (nm²); the chart ξ a planar annulus about 0.
+
+    "harmonic": ½|∇_ξX|², the Dirichlet energy of the map chart → surface (conformally invariant in ξ;
+    ≥ the area, equal for a conformal map). On a surface of revolution its harmonic maps satisfy
+    m′² − r² = C along the chart's log-radius t = ln ρ (m the meridian's arc length): C > 0 once the
+    surface's conformal modulus ∫dm/r exceeds the chart's, and the meridional stretch √(1 + C/r²)
+    of the elements is then worst where r is smallest, at the neck (benchmarks/ale3d.md).
+
+    "stretched": ½(|∂_ρX|²/a + a|∂_⊥X|²), with ∂_ρ, ∂_⊥ the chart's radial and azimuthal
+    derivatives and ``stretch`` a > 0: the Dirichlet energy of the map from the chart with the
+    metric ρ²(a² dt² + dφ²), the chart stretched by a along its meridians. On a surface of
+    revolution (a = a(t)) m′ = a r solves its Euler–Lagrange equation d/dt(m′/a) = a r dr/dm: the
+    elements' meridional/azimuthal aspect is a, wherever ∫a dt equals the surface's ∫dm/r
+    (otherwise m′² = a²(r² + C)). a ≡ 1 is "harmonic". :class:`AleShellModel` makes a ≈ 1 where
+    the neck is narrow and > 1 along the wide tube, so the surplus modulus is taken up where the
+    shape varies slowly and the neck's elements stay isotropic.
+
+    "winslow": ½ℓ²|∇_ξX|²/(ρ²J), J = dA/dξ: the Dirichlet energy of the *inverse* map, surface →
+    the flat cylinder (ln ρ, φ) (Winslow 1966; scale-free, ≥ 2ℓ², equal for a conformal map). A
+    harmonic map into a flat convex target is unique (Radó–Kneser–Choquet), where "harmonic" and
+    "stretched" map into the surface itself, whose shoulders (K > 0) soften them. On a surface of
+    revolution its minimiser is t ∝ ∫dm/r (Beltrami identity of ∫(m′/r + r/m′) dt): the same
+    aspect m′/r everywhere. ℓ (``length``, nm) makes its shear stiffness on a cylinder of radius ℓ
+    that of "harmonic" with the same k.
+    """
+    grad = ufl.grad(x)
+    if kind == "harmonic":
+        return 0.5 * ufl.inner(grad, grad)
+    if kind == "stretched":
+        rho = ufl.sqrt(xi[0] ** 2 + xi[1] ** 2)
+        radial = grad * ufl.as_vector([xi[0] / rho, xi[1] / rho])
+        azimuthal = grad * ufl.as_vector([-xi[1] / rho, xi[0] / rho])
+        return 0.5 * (ufl.dot(radial, radial) / stretch + stretch * ufl.dot(azimuthal, azimuthal))
+    if kind == "winslow":
+        J = ufl.sqrt(ufl.det(grad.T * grad))
+        return 0.5 * length ** 2 * ufl.inner(grad, grad) / ((xi[0] ** 2 + xi[1] ** 2) * J)
+    raise ValueError(f"unknown mesh equation {kind!r}; one of {MESH_EQUATIONS}")
 
 
 class SpatialCollar(BandLoad):
@@ -165,8 +221,9 @@ class MidEdgeRule:
         self.mids = mids
         self.ends = np.array([edge[m] for m in mids], dtype=np.int64).reshape(-1, 2)
         n_all = owned + index_map.num_ghosts
-        self._global = index_map.local_to_global(np.arange(n_all, dtype=np.int32)).astype(PETSc.IntType)
-        self._end_free = np.array([[e not in fixed for e in pair] for pair in self.ends], dtype=bool).reshape(-1, 2)
+        self.owned, self.fixed = owned, fixed
+        self.global_index = index_map.local_to_global(np.arange(n_all, dtype=np.int32)).astype(PETSc.IntType)
+        self.end_free = np.array([[e not in fixed for e in pair] for pair in self.ends], dtype=bool).reshape(-1, 2)
 
     def _projectors(self):
         n = self.N.x.array.reshape(-1, 3)[self.mids]
@@ -188,14 +245,86 @@ class MidEdgeRule:
             return
         blocks = self.stiffness * self._projectors()
         comp = np.arange(3, dtype=PETSc.IntType)
-        for m, (a, b), (free_a, free_b), p in zip(self.mids, self.ends, self._end_free, blocks):
-            rows = 3 * self._global[m] + comp
+        for m, (a, b), (free_a, free_b), p in zip(self.mids, self.ends, self.end_free, blocks):
+            rows = 3 * self.global_index[m] + comp
             A.setValues(rows, rows, p.ravel(), addv=PETSc.InsertMode.ADD_VALUES)
             for v, free in ((a, free_a), (b, free_b)):
                 if free:
-                    A.setValues(rows, 3 * self._global[v] + comp, (-0.5 * p).ravel(),
+                    A.setValues(rows, 3 * self.global_index[v] + comp, (-0.5 * p).ravel(),
                                 addv=PETSc.InsertMode.ADD_VALUES)
         A.assemble()
+
+
+class SlavedMeshEquation:
+    """The mesh equation with the mid-edge nodes slaved to their chords (a nodal term of
+    :class:`solvers.newton.NewtonSolver`): the stationarity, over the vertices' tangential motion, of
+    the mesh energy E with each mid-edge node's tangential position following its edge,
+    P_m x_m = P_m ½(x_a + x_b) (:class:`MidEdgeRule`). By the chain rule its vertex rows are
+
+        F_v + ½ Σ_{m on an edge of v} P_m F_m,      F = ∂E/∂x tested across N̂ (the mesh form),
+
+    and its mid-edge rows are empty (the rule is their equation): b ← b + R F, A ← A + R ∂F/∂u with R
+    that row transfer (zero on Dirichlet rows). Without the transfer (the mesh form added as it is)
+    the vertices solve ∂E/∂x_v = 0 with the mid-edge nodes held off E's optimum, which biases them
+    wherever E's optimal P2 map has its mid-edge nodes off the chords' midpoints.
+    """
+
+    def __init__(self, forms, bcs, w, rule):
+        self.residual_form, self.jacobian_form = forms
+        self.bcs, self.w, self.rule = bcs, w, rule
+        self.vector = fem_petsc.create_vector(self.residual_form)
+        self.matrix = fem_petsc.create_matrix(self.jacobian_form)
+        self._transfer = None
+        self._transfer_normal = None
+
+    def transfer(self):
+        """R (rebuilt when N̂ has changed)."""
+        normal = self.rule.N.x.array
+        if self._transfer is not None and np.array_equal(normal, self._transfer_normal):
+            return self._transfer
+        if self._transfer is not None:
+            self._transfer.destroy()
+        rule = self.rule
+        A = self.matrix
+        R = PETSc.Mat().createAIJ(A.getSizes(), nnz=(60, 30), comm=A.getComm())
+        R.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, False)
+        R.setUp()
+        comp = np.arange(3, dtype=PETSc.IntType)
+        owned = rule.owned
+        skip = set(rule.mids.tolist()) | rule.fixed
+        eye = np.eye(3).ravel()
+        for node in range(owned):
+            if node not in skip:
+                rows = 3 * rule.global_index[node] + comp
+                R.setValues(rows, rows, eye, addv=PETSc.InsertMode.ADD_VALUES)
+        for m, ends, free, p in zip(rule.mids, rule.ends, rule.end_free, rule._projectors()):
+            cols = 3 * rule.global_index[m] + comp
+            for v, is_free in zip(ends, free):
+                if is_free:
+                    R.setValues(3 * rule.global_index[v] + comp, cols, (0.5 * p).ravel(),
+                                addv=PETSc.InsertMode.ADD_VALUES)
+        R.assemble()
+        self._transfer, self._transfer_normal = R, normal.copy()
+        return R
+
+    def add_residual(self, b):
+        v = self.vector
+        with v.localForm() as local:
+            local.set(0.0)
+        fem_petsc.assemble_vector(v, self.residual_form)
+        fem_petsc.apply_lifting(v, [self.jacobian_form], [self.bcs], [compat.petsc_vec(self.w)], -1.0)
+        v.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+        fem_petsc.set_bc(v, self.bcs, None, 0.0)
+        self.transfer().multAdd(v, b, b)
+
+    def add_jacobian(self, A):
+        M = self.matrix
+        M.zeroEntries()
+        fem_petsc.assemble_matrix(M, self.jacobian_form, self.bcs, diagonal=0.0)
+        M.assemble()
+        RM = self.transfer().matMult(M)
+        A.axpy(1.0, RM, structure=PETSc.Mat.Structure.SUBSET_NONZERO_PATTERN)
+        RM.destroy()
 
 
 class RingRule:
@@ -256,13 +385,21 @@ class AleShellModel(ShellModel):
     physics.  ``tangential_stiffness`` k_t (pN/nm³) is the stability penalty.
     ``midedge_stiffness`` k_e (pN/nm) holds the mid-edge nodes to :class:`MidEdgeRule`, ``ring_stiffness``
     k_r (pN/nm) the collar ring's to :class:`RingRule`; ``stability_tangent`` "reduced" or "penalty"
-    (:meth:`stability`).
+    (:meth:`stability`); ``slaved_midedges`` (:class:`SlavedMeshEquation`) and ``mesh_equation``
+    (:func:`mesh_energy_density`; ``mesh_length`` ℓ, nm, scales its stretch a = 1 + β(r/ℓ)²) as the
+    module docstring says.
     The collar dict's ``position`` is the band's height z_c (nm).
     """
 
     def __init__(self, chart, embedding, coordinate, membrane, fem_options, edges: dict, collar: dict,
                  comm=None, mesh_stiffness: float = 1.0, tangential_stiffness: float = 100.0,
-                 midedge_stiffness: float = 100.0, stability_tangent: str = "reduced", ring_stiffness: float = 100.0):
+                 midedge_stiffness: float = 100.0, stability_tangent: str = "reduced", ring_stiffness: float = 100.0,
+                 slaved_midedges: bool = False, mesh_equation: str = "harmonic", mesh_length: float = 20.0):
+        if mesh_equation not in MESH_EQUATIONS:
+            raise ValueError(f"mesh_equation must be one of {MESH_EQUATIONS}, got {mesh_equation!r}")
+        self._slaved = bool(slaved_midedges)
+        self._mesh_equation = mesh_equation
+        self._mesh_length = float(mesh_length)
         self._stability_tangent = None
         self.set_stability_tangent(stability_tangent)
         self._mesh_jacobian = None
@@ -334,8 +471,11 @@ class AleShellModel(ShellModel):
         v_n = ufl.dot(v, N) * N
         physics = ufl.derivative(energy, self.w, v)
         residual = ufl.replace(physics, {v: v_n})
-        # the mesh equation across N̂ (compiled apart from the physics: NewtonSolver's ``extra``)
-        mesh_eq = self.mesh_stiffness * ufl.inner(ufl.grad(x), ufl.grad(v - v_n)) * dx
+        # the mesh equation across N̂: the stationarity of the mesh energy (compiled apart from the physics:
+        # NewtonSolver's ``extra``, or the nodal SlavedMeshEquation)
+        mesh_energy = mesh_energy_density(self._mesh_equation, x, ufl.SpatialCoordinate(mesh),
+                                          self._build_stretch(x, kin, dx), self._mesh_length)
+        mesh_eq = ufl.replace(ufl.derivative(self.mesh_stiffness * mesh_energy * dx, self.w, v), {v: v - v_n})
         unit = const(1.0)
         self.energy = energy
         self._kinematics = kin
@@ -355,14 +495,70 @@ class AleShellModel(ShellModel):
         self._cell_H = compat.form(kin.mean_curvature * kin.area_density * q * dx)
         self._cell_A = compat.form(kin.area_density * q * dx)
 
+    def _build_stretch(self, x, kin, dx):
+        """The chart stretch a = 1 + β (r/ℓ)² of the "stretched" mesh energy (None for "harmonic").
+
+        r is the distance from the axis at the last converged state (per cell; ℓ = ``mesh_length``),
+        so a ≈ 1 in a narrow neck and 1 + β along the tube; β is set at each :meth:`accept` so that
+        ∫a dt over the chart's log-radius equals the surface's conformal modulus, as the conformal
+        solution m′ = a r of :func:`mesh_energy_density` needs: β = (M − M₀)/∫(r/ℓ)² dt, with
+        M = (1/2π)∫ dA/r² (= ∫dm/r on a surface of revolution; M₀ at the reference, where a ≡ 1 and
+        the map is the reference's own conformal one) and ∫ · dt = (1/2π)∫ · dξ/ρ².
+        """
+        if self._mesh_equation != "stretched":
+            self._stretch_forms = None
+            return None
+        mesh = self.mesh
+        xi = ufl.SpatialCoordinate(mesh)
+        r2 = x[0] ** 2 + x[1] ** 2
+        q = ufl.TestFunction(self.V_dg0)
+        self._stretch_g = fem.Function(self.V_dg0)
+        self._stretch_beta = fem.Constant(mesh, PETSc.ScalarType(0.0))
+        self._stretch_forms = {
+            "cell_r2": compat.form(r2 / self._mesh_length ** 2 * q * dx),
+            "cell_area": compat.form(q * dx),
+            "modulus": compat.form(kin.area_density / r2 / (2.0 * math.pi) * dx),
+            "chart_g": compat.form(self._stretch_g / (xi[0] ** 2 + xi[1] ** 2) / (2.0 * math.pi) * dx),
+        }
+        self._modulus_reference = None
+        return 1.0 + self._stretch_beta * self._stretch_g
+
+    def _update_stretch(self):
+        """(r/ℓ)² per cell and β of :meth:`_build_stretch` at the current state (collective)."""
+        if self._stretch_forms is None:
+            return
+        f = self._stretch_forms
+        num, den = (fem_petsc.assemble_vector(f[k]) for k in ("cell_r2", "cell_area"))
+        owned = self.V_dg0.dofmap.index_map.size_local
+        self._stretch_g.x.array[:owned] = num.array_r[:owned] / den.array_r[:owned]
+        self._stretch_g.x.scatter_forward()
+        num.destroy()
+        den.destroy()
+        modulus = assemble_scalar(f["modulus"])
+        if self._modulus_reference is None:
+            self._modulus_reference = modulus
+        self._stretch_beta.value = (modulus - self._modulus_reference) / assemble_scalar(f["chart_g"])
+
+    @property
+    def chart_stretch(self) -> float:
+        """β of the "stretched" mesh energy (the wide tube's elements' aspect ≈ 1 + β; 0 for "harmonic")."""
+        return 0.0 if self._stretch_forms is None else float(self._stretch_beta.value)
+
     def _make_newton(self, options: dict):
         self.midedge_rule = MidEdgeRule(self.V_u, self.X0, self.w, self.N, self.fixed_dofs,
                                         self._midedge_stiffness)
         self.ring_rule = RingRule(self.V_u, self.X0, self.w, self.N, self._ring_nodes, self.collar.position,
                                   self._ring_stiffness)
-        self.mesh_rules = [self.midedge_rule, self.ring_rule]
+        if self._slaved:
+            self.mesh_term = SlavedMeshEquation(self.mesh_forms, self.bcs, self.w, self.midedge_rule)
+            self.mesh_rules = [self.mesh_term, self.midedge_rule, self.ring_rule]
+            extra = []
+        else:
+            self.mesh_term = None
+            self.mesh_rules = [self.midedge_rule, self.ring_rule]
+            extra = [self.mesh_forms]
         return NewtonSolver(self.residual_form, self.jacobian_form, self.w, self.bcs, prefix=PETSC_PREFIX,
-                            options=options, extra=[self.mesh_forms], nodal=self.mesh_rules)
+                            options=options, extra=extra, nodal=self.mesh_rules)
 
     # ------------------------------------------------------------- solving
     def accept(self):
@@ -379,6 +575,7 @@ class AleShellModel(ShellModel):
         self.N.x.scatter_forward()
         n = self.N.x.array.reshape(-1, 3)
         n /= np.linalg.norm(n, axis=1)[:, None]
+        self._update_stretch()
 
     def _step_state(self):
         """The splitting field N̂ (saved and restored with the state)."""
@@ -393,6 +590,7 @@ class AleShellModel(ShellModel):
         replaces ``area_error``, and the collar's work P·V_c (pN·nm) is added."""
         rec = super().record(window)
         rec["area_change"] = rec.pop("area_error")
+        rec["chart_stretch"] = self.chart_stretch
         rec["collar_potential_pNnm"] = float(self.collar.pressure.value) * assemble_scalar(
             self.scalar_forms["collar_volume"])
         return rec
@@ -445,10 +643,16 @@ class AleShellModel(ShellModel):
         the node (the mesh rows of the Newton Jacobian, in the tangent plane where they act; Dirichlet
         columns zero). A PETSc Mat, new at each call (collective)."""
         if self._mesh_jacobian is None:
+            # the mesh form's pattern (it holds the rules' and the slaving's entries: a vertex's row and
+            # its edges' mid-edge rows share the vertex's cells), filled once: a preallocated but never
+            # assembled PETSc matrix has no nonzeros yet, and additions must land in existing ones
             self._mesh_jacobian = fem_petsc.create_matrix(self.mesh_forms[1])
+            fem_petsc.assemble_matrix(self._mesh_jacobian, self.mesh_forms[1], self.bcs)
+            self._mesh_jacobian.assemble()
         J = self._mesh_jacobian
         J.zeroEntries()
-        fem_petsc.assemble_matrix(J, self.mesh_forms[1], self.bcs, diagonal=0.0)
+        if self.mesh_term is None:
+            fem_petsc.assemble_matrix(J, self.mesh_forms[1], self.bcs, diagonal=0.0)
         J.assemble()
         for rule in self.mesh_rules:
             rule.add_jacobian(J)

@@ -78,7 +78,9 @@ def build_model(cfg, comm=None):
                                    tangential_stiffness=cfg.fem.tangential_stiffness,
                                    midedge_stiffness=cfg.fem.midedge_stiffness,
                                    ring_stiffness=cfg.fem.ring_stiffness,
-                                   stability_tangent=cfg.fem.ale_stability)
+                                   stability_tangent=cfg.fem.ale_stability,
+                                   slaved_midedges=cfg.fem.slaved_midedges, mesh_equation=cfg.fem.mesh_equation,
+                                   mesh_length=g.radius)
     return shell3d.ShellModel(chart, profile.embedding(), profile.coordinate(), cfg.membrane, cfg.fem,
                               edges, collar, comm=comm)
 

@@ -153,6 +153,35 @@ def test_ale_stability_count(ale_tube):
         model.set_stability_tangent(cfg.fem.ale_stability)
 
 
+def test_slaved_stretched_ale_tube_reaches_10nm():
+    """With the mid-edge nodes slaved to their chords (the vertices solve the mesh energy's stationarity
+    by the chain rule) and the chart stretched along the wide tube (fem.slaved_midedges,
+    fem.mesh_equation = "stretched"), radius control reaches 10 nm in steps of 0.5 nm (the default
+    mesh rules stop near 11 nm): every step converges, the line load at 10 nm is within 0.5 % of the
+    axisymmetric twin (measured +0.015 %), the worst element quality stays above 0.55 (measured 0.628,
+    against 0.505 with the harmonic chart), the chart stretch β is positive, and the unpinched radius
+    is within 0.1 % of 20 nm (measured +0.072 %: slaving moves the vertices off the reference map)."""
+    from solvers.axisym_neck import solve_radius
+    from solvers.continuation import StepRules, natural_parameter
+    from studies import neck3d
+
+    cfg = load_config("neck3d_tube_quick", ['fem.formulation="ale"', 'collar.direction="normal"',
+                                            "fem.slaved_midedges=true", 'fem.mesh_equation="stretched"'])
+    model = neck3d.build_model(cfg)
+    assert model.solve_at(0.0).converged
+    assert model.ring_radius() == pytest.approx(R, rel=1e-3)
+    model.set_control("radius")
+    for _ in natural_parameter(model, model.ring_radius(), 10.0, StepRules(0.5, 0.01, 0.5)):
+        pass
+    radius = model.ring_radius()
+    assert radius == pytest.approx(10.0, abs=1e-6)
+    rec = model.record(neck3d.NECK_WINDOW)
+    axisym = solve_radius(neck3d.axisym_setup(cfg), radius).line_load
+    assert rec["line_load_pN_per_nm"] == pytest.approx(axisym, rel=5e-3)
+    assert rec["min_element_quality"] > 0.55
+    assert rec["chart_stretch"] > 0.0
+
+
 ALE_QUICK = ["neck3d_tube_quick", "--set", 'fem.formulation="ale"', "--set", 'collar.direction="normal"',
              "--set", "control.radius_min=18", "--set", "study.compare_axisym=false",
              "--set", "output.every=1", "--set", "output.figures=false"]

@@ -35,7 +35,9 @@ def build(k=1.0):
     return ale3d.AleShellModel(chart, profile.embedding(), profile.coordinate(), cfg.membrane, cfg.fem, edges, collar,
                                mesh_stiffness=k, midedge_stiffness=float(args.get("midedge", 100.0)),
                                stability_tangent=args.get("tangent", "reduced"),
-                               ring_stiffness=float(args.get("ring", 100.0)))
+                               ring_stiffness=float(args.get("ring", 100.0)),
+                               slaved_midedges=args.get("slaved", "0") == "1", mesh_equation=args.get("meq", "harmonic"),
+                               mesh_length=g.radius)
 
 if __name__ == "__main__":
     model = build(float(args.get("k", 1.0)))
