@@ -68,7 +68,7 @@ following their chords (:class:`SlavedMeshEquation`: the mid-edge rows' mesh for
 edge's vertices, by the chain rule) instead of its vertex rows alone; ``mesh_equation`` chooses
 the energy (:func:`mesh_energy_density`). Slaved, the harmonic tube reaches 9.44 nm, the
 "stretched" one 9.25 nm (line load within 0.02 % of the twin at 10 nm, element quality 0.63 there
-against 0.51), the "winslow" one 8.64 nm, against 11.0 nm unslaved; the price is the unpinched
+against 0.51), the "winslow" one 8.63 nm, against 11.0 nm unslaved; the price is the unpinched
 radius, 20.014 nm slaved (stretched, harmonic) and 19.955 nm (winslow) against 20.0007, so the
 default stays the harmonic, unslaved mesh. The stretched and Winslow energies need the slaving:
 without it the vertices, solving only their own rows while the mid-edge nodes sit off the

@@ -187,13 +187,19 @@ ALE_QUICK = ["neck3d_tube_quick", "--set", 'fem.formulation="ale"', "--set", 'co
              "--set", "output.every=1", "--set", "output.figures=false"]
 
 
-def test_ale_two_processes_give_the_serial_curve(run_constrict, tmp_path):
+@pytest.mark.parametrize("options", [
+    [],
+    ["--set", "fem.slaved_midedges=true", "--set", 'fem.mesh_equation="stretched"'],
+], ids=["default", "slaved-stretched"])
+def test_ale_two_processes_give_the_serial_curve(run_constrict, tmp_path, options):
     """`mpirun -n 2 constrict run neck3d_tube_quick` in ALE (to r_c = 18 nm) gives the serial series:
     the splitting field N̂ (an L2 projection solved by CG on the distributed mass matrix), the mesh
-    equation, the mid-edge rule (owned nodes, global indices) and the tangential penalty of the
-    stability count are partition-independent."""
+    equation, the mid-edge and ring rules (owned nodes, global indices), the reduced stability tangent
+    (the saddle point with the mesh rows, its nest converted to AIJ) and, as an option, the slaved
+    mesh equation (its row transfer reaches ghost vertices) and the stretched chart (β a global
+    reduction) are partition-independent."""
     from series_check import assert_same_series, serial_and_parallel
 
-    rows = serial_and_parallel(run_constrict, ALE_QUICK, tmp_path)
+    rows = serial_and_parallel(run_constrict, ALE_QUICK + options, tmp_path)
     assert_same_series(rows[1], rows[2])
     assert float(rows[2][-1]["collar_radius_nm"]) == pytest.approx(18.0, abs=1e-6)   # the last target
