@@ -312,7 +312,12 @@ class ReducedInertia(InertiaCheck):
         self._constraint_local = C.getLocalSize()[0]
         rows = C.getSize()[0]
         C.destroy()
-        return self._factor_count(self._saddle, None if border is None else self._pad(border), rows)
+        padded = None if border is None else self._pad(border)
+        try:
+            return self._factor_count(self._saddle, padded, rows)
+        finally:
+            if padded is not None:
+                padded.destroy()
 
     def _pad(self, vec):
         """A Vec of H's layout extended by zeros on the constraint rows (K's layout)."""
@@ -339,11 +344,14 @@ class ReducedInertia(InertiaCheck):
     def lowest_mode(self, mass, border=None, start=None, max_it: int = 60, rtol: float = 1e-6) -> LowestMode:
         """:meth:`InertiaCheck.lowest_mode` on K (the constrained pencil on ker C); the mode in H's layout."""
         padded = self._pad_matrix(mass)
+        vectors = [None if v is None else self._pad(v) for v in (border, start)]
         try:
-            mode = super().lowest_mode(padded, None if border is None else self._pad(border),
-                                       None if start is None else self._pad(start), max_it, rtol)
+            mode = super().lowest_mode(padded, *vectors, max_it, rtol)
         finally:
             padded.destroy()
+            for v in vectors:
+                if v is not None:
+                    v.destroy()
         vector = self._restrict(mode.vector)
         mode.vector.destroy()
         return LowestMode(mode.value, vector, mode.residual, mode.iterations)
