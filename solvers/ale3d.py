@@ -161,6 +161,13 @@ def mesh_energy_density(kind: str, x, xi, stretch=None, length: float = 20.0):
     raise ValueError(f"unknown mesh equation {kind!r}; one of {MESH_EQUATIONS}")
 
 
+def _global_nodes(V) -> np.ndarray:
+    """The global node number of each local node (owned, then ghosts) of the blocked space V."""
+    index_map = V.dofmap.index_map
+    local = np.arange(index_map.size_local + index_map.num_ghosts, dtype=np.int32)
+    return index_map.local_to_global(local).astype(PETSc.IntType)
+
+
 class SpatialCollar(BandLoad):
     """The collar band in the current height: force −P φ(z − z_c) n per current area (pN/nm²).
 
@@ -220,9 +227,8 @@ class MidEdgeRule:
         mids = np.array(sorted(m for m in edge if m < owned and m not in fixed), dtype=np.int64)
         self.mids = mids
         self.ends = np.array([edge[m] for m in mids], dtype=np.int64).reshape(-1, 2)
-        n_all = owned + index_map.num_ghosts
         self.owned, self.fixed = owned, fixed
-        self.global_index = index_map.local_to_global(np.arange(n_all, dtype=np.int32)).astype(PETSc.IntType)
+        self.global_index = _global_nodes(V)
         self.end_free = np.array([[e not in fixed for e in pair] for pair in self.ends], dtype=bool).reshape(-1, 2)
 
     def _projectors(self):
@@ -347,9 +353,7 @@ class RingRule:
         self.nodes = np.asarray(nodes, dtype=np.int64)
         self.height = height                    # fem.Constant: the collar's z_c (nm)
         self.stiffness = float(stiffness)
-        index_map = V.dofmap.index_map
-        n_all = index_map.size_local + index_map.num_ghosts
-        self._global = index_map.local_to_global(np.arange(n_all, dtype=np.int32)).astype(PETSc.IntType)
+        self._global = _global_nodes(V)
 
     def _directions(self):
         """(I − N̂N̂ᵀ) e_z per node."""
@@ -663,10 +667,9 @@ class AleShellModel(ShellModel):
 
     def _tangent_rows(self):
         """The (2 free owned nodes) × (unknowns) matrix of rows T₁ᵀ, T₂ᵀ per free owned node."""
-        index_map = self.V_u.dofmap.index_map
-        owned = index_map.size_local
-        fixed = set((np.asarray(self.fixed_dofs) // 3).tolist())
-        nodes = np.array([i for i in range(owned) if i not in fixed], dtype=np.int64)
+        rule = self.midedge_rule                # its owned/fixed node sets and global numbering
+        owned = rule.owned
+        nodes = np.array([i for i in range(owned) if i not in rule.fixed], dtype=np.int64)
         n = self.N.x.array.reshape(-1, 3)[nodes]
         seed = np.eye(3)[np.argmin(np.abs(n), axis=1)]        # the axis least aligned with N̂
         t1 = seed - np.sum(seed * n, axis=1)[:, None] * n
@@ -676,7 +679,7 @@ class AleShellModel(ShellModel):
         first = self.comm.exscan(rows_local) or 0
         T = PETSc.Mat().createAIJ(((rows_local, None), (3 * owned, None)), nnz=(3, 0), comm=self.comm)
         T.setUp()
-        cols = 3 * index_map.local_to_global(nodes.astype(np.int32)).astype(PETSc.IntType)
+        cols = 3 * rule.global_index[nodes]
         comp = np.arange(3, dtype=PETSc.IntType)
         for k, (c, a, b) in enumerate(zip(cols, t1, t2)):
             T.setValues([first + 2 * k], c + comp, a)
