@@ -411,9 +411,22 @@ class AleShellModel(ShellModel):
         self._midedge_stiffness = float(midedge_stiffness)
         self._ring_stiffness = float(ring_stiffness)
         self._tangential_stiffness = float(tangential_stiffness)
+        # what rebuilt() needs to make the same model on another chart (a remeshed surface)
+        self._setup = dict(membrane=membrane, fem_options=fem_options, edges=edges, collar=collar, comm=comm,
+                           mesh_stiffness=mesh_stiffness, tangential_stiffness=tangential_stiffness,
+                           midedge_stiffness=midedge_stiffness, stability_tangent=stability_tangent,
+                           ring_stiffness=ring_stiffness, slaved_midedges=slaved_midedges,
+                           mesh_equation=mesh_equation, mesh_length=mesh_length)
         super().__init__(chart, embedding, coordinate, membrane, fem_options, edges, collar, comm=comm)
         self.relax_passes = 0           # nothing to relax: no shear stabilisation
         self.accept()
+
+    def rebuilt(self, chart, embedding, coordinate) -> "AleShellModel":
+        """The same model (membrane, options, edges, collar, mesh rules) on another chart, its reference
+        X0 = ``embedding``: a remeshed surface (:mod:`solvers.remesh`; collective, unsolved)."""
+        setup = dict(self._setup)
+        return type(self)(chart, embedding, coordinate, setup.pop("membrane"), setup.pop("fem_options"),
+                          setup.pop("edges"), setup.pop("collar"), **setup)
 
     # ------------------------------------------------------------------ parts
     def _build_spaces(self):

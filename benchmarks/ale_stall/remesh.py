@@ -1,0 +1,65 @@
+"""The quick ALE tube driven by radius control, remeshed (solvers/remesh.py) whenever the element quality
+falls below ``q=`` or a step fails; the line load against the axisymmetric twin at every step.
+
+    .venv/bin/python benchmarks/ale_stall/remesh.py rmin=2 step=0.5 q=0.6 around=48 [set:KEY=VALUE ...]
+"""
+import math, sys, time
+from pathlib import Path
+sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from constrict.config import load_config
+from studies import neck3d
+from solvers import remesh
+from solvers.continuation import ContinuationError, StepRules, natural_parameter
+from bench_ale3d import AxisymTwin
+
+args = dict(a.split("=", 1) for a in sys.argv[1:] if not a.startswith("set:"))
+extra = [a[4:] for a in sys.argv[1:] if a.startswith("set:")]
+rmin = float(args.get("rmin", 2)); step = float(args.get("step", 0.5)); qmin = float(args.get("q", 0.6))
+around = int(args.get("around", 48))
+cfg = load_config("neck3d_tube_quick", ['fem.formulation="ale"', 'collar.direction="normal"', "control.stability=false"]
+                  + extra)
+f = cfg.fem
+
+def size(d):
+    import numpy as np
+    return np.minimum(f.mesh_size, f.collar_mesh_size + f.size_growth * np.maximum(d - f.collar_refine_width, 0.0))
+
+twin = AxisymTwin(cfg, max(0.98 * rmin, 1.0))
+t0 = time.perf_counter()
+model = neck3d.build_model(cfg)
+model.solve_at(0.0)
+model.reference_ring_radius = model.ring_radius()
+model.set_control("radius")
+print(f"unpinched r={model.ring_radius():.5f} dofs={model.num_dofs} t={time.perf_counter()-t0:.1f}", flush=True)
+r, dt, remeshed_here = model.ring_radius(), step, False
+while r > rmin + 1e-9:
+    try:
+        for st in natural_parameter(model, r, rmin, StepRules(dt, 0.01, step, max_failures=4)):
+            rec = model.record(10.0)
+            r, dt, remeshed_here = st.load, st.step_size, False
+            axi = twin.line_load(rec["collar_radius_nm"])
+            print(f"r={rec['collar_radius_nm']:.4f} L={rec['line_load_pN_per_nm']:.5f} err={rec['line_load_pN_per_nm']/axi-1:+.4%} "
+                  f"its={st.iterations} q={rec['min_element_quality']:.3f} pinch={rec['pinch_radius_nm']:.3f} "
+                  f"m1={rec['mode1_amplitude']:.1e} t={time.perf_counter()-t0:.1f}", flush=True)
+            if rec["min_element_quality"] < qmin:
+                break
+        else:
+            break
+    except ContinuationError as exc:
+        print("FAILED:", exc, flush=True)
+        if remeshed_here:
+            break
+    t1 = time.perf_counter()
+    model, mer = remesh.remesh(model, size, around, args.get("transfer", "field"))
+    res = model.solve_at(r)
+    remeshed_here = True
+    rec = model.record(10.0)
+    axi = twin.line_load(rec["collar_radius_nm"])
+    print(f"REMESH at r={r:.4f}: dofs={model.num_dofs} modulus={math.log(model.chart.outer_radius):.3f} "
+          f"ovality={mer.ovality.max():.1e} conv={res.converged} its={res.iterations} "
+          f"L={rec['line_load_pN_per_nm']:.5f} err={rec['line_load_pN_per_nm']/axi-1:+.4%} q={rec['min_element_quality']:.3f} "
+          f"({time.perf_counter()-t1:.1f} s)", flush=True)
+    if not res.converged:
+        break
+print(f"END r={model.ring_radius():.4f} t={time.perf_counter()-t0:.1f}")

@@ -1,0 +1,171 @@
+"""Remeshing the ALE shell: a new conformal chart of the current surface, and the state moved onto it.
+
+Why (benchmarks/ale3d.md): the ALE model's mesh is a harmonic map of a fixed annulus onto the surface.
+On a surface of revolution a harmonic map satisfies m′² − r² = C along the chart's log-radius (m the
+meridian's arc length), C = 0 only when the chart's modulus ln(ρ_out/ρ_in) equals the surface's
+∫dm/r. A collar narrowing the neck raises the surface's modulus (the neck adds ∫dm/r ≈ L_neck/r_neck),
+the fixed chart cannot follow, and the elements stretch along the meridian by √(1 + C/r²), most in the
+neck, until Newton stops (9–11 nm on the quick tube).
+
+Here the surface is given a new chart, made for its current shape: the annulus 1 ≤ ρ ≤ exp(∫dm/r) of
+:class:`geometry.surfaces.RevolvedProfile`, whose conformal map has isotropic elements everywhere, with
+the 3D element size h(s) of the caller's size function (refined at the collar) and at most 2π r/n
+(``elements_around`` n: the neck keeps n elements around as it narrows). The physics of the ALE model
+depends on the surface only (the tension reservoir: no reference area; the collar acts at the current
+height), so the state is moved exactly: the new reference X0 is the old surface at the new nodes,
+
+    X0_new(ξ) = X_old(ρ_old(|ξ|) ξ/|ξ|),
+
+ρ_old(ρ) the old chart radius at the meridian arc length s of the new one (the mean of the surface over
+the angle fixes s(ρ_old)). A map of the angle to itself moves a non-round surface as well: nothing in
+the transfer assumes axisymmetry, only the new chart's radial spacing does. The new model then solves
+at the same collar radius, from u = 0 (its residual is the change of discretisation).
+
+The collar ring of the new chart is the old ring's image (the curve at the old ring's chart radius,
+held at the collar height by the ring rule), so the radius control measures the same material line.
+"""
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from geometry import charts, surfaces
+from geometry.transfer import ChartField
+
+log = logging.getLogger(__name__)
+
+__all__ = ["Meridian", "sample_meridian", "place_midedge_nodes", "remesh", "TRANSFERS"]
+
+#: how :func:`remesh` moves the surface: the old field itself, or the revolved mean meridian (round)
+TRANSFERS = ("field", "profile")
+
+
+@dataclass
+class Meridian:
+    """The azimuthal mean of a surface along its chart's radial lines, from the OUTER edge to the INNER.
+
+    t : ln ρ of the old chart (decreasing); s : the mean meridian's arc length (nm, from 0);
+    r, z : the mean distance from the axis and height (nm); ovality : (max − min)/mean of r per line.
+    """
+
+    t: np.ndarray
+    s: np.ndarray
+    r: np.ndarray
+    z: np.ndarray
+    ovality: np.ndarray
+
+
+def sample_meridian(model, samples: int = 2001, angles: int = 64) -> tuple[Meridian, ChartField]:
+    """The mean meridian of ``model``'s current surface X0 + u (collective) and the gathered field."""
+    field = ChartField(model.V_u, model.positions().ravel(), model.comm)
+    inner, outer = model.chart.inner_radius, model.chart.outer_radius
+    t = np.linspace(math.log(outer), math.log(inner), samples)
+    phi = 2.0 * math.pi * np.arange(angles) / angles
+    rho = np.exp(t)
+    pts = np.stack([np.outer(rho, np.cos(phi)), np.outer(rho, np.sin(phi))], axis=2).reshape(-1, 2)
+    x = field(pts).reshape(samples, angles, 3)
+    r_line = np.hypot(x[..., 0], x[..., 1])
+    r, z = r_line.mean(axis=1), x[..., 2].mean(axis=1)
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(r), np.diff(z)))])
+    ovality = (r_line.max(axis=1) - r_line.min(axis=1)) / r
+    return Meridian(t, s, r, z, ovality), field
+
+
+def _ring_chart_radius(model) -> float:
+    """The chart radius of the model's collar ring (its nodes' mean; all processes)."""
+    from mpi4py import MPI
+
+    xy = model.V_u.tabulate_dof_coordinates()[model._ring_nodes, :2]
+    total = model.comm.allreduce(float(np.sum(np.hypot(xy[:, 0], xy[:, 1]))), op=MPI.SUM)
+    return total / model._ring_count
+
+
+def place_midedge_nodes(model, embedding, iterations: int = 4) -> float:
+    """Move the free P2 mid-edge nodes of a new ``model`` (u = 0) along its reference surface until each
+    sits, in its tangent plane, at its edge's chord midpoint: the state :class:`solvers.ale3d.MidEdgeRule`
+    holds. Returns the largest last chart correction (chart units); collective (ghosts updated).
+
+    Why: a node interpolated at the chart's straight-edge midpoint lies ≈ h²/8 · |∇ log(conformal factor)|
+    off the 3D midpoint along the surface (0.1 nm for h = 4 nm on a 20 nm tube: 10 pN of rule force per
+    node). Measured at a collar radius of 12.5 nm (quick tube): without this step the remeshed model's
+    residual is 850 pN and Newton diverges at once (its first update moves 4000 nodes by more than 1 nm);
+    with it, 68 pN and 4 iterations. The nodes move on the surface X0 = ``embedding`` (chart points → 3D),
+    by Gauss–Newton in the chart: δξ = −J⁺ (X(ξ) − ½(x_a + x_b)), J = ∂X/∂ξ by differences.
+    """
+    rule = model.midedge_rule
+    X = model.X0.x.array.reshape(-1, 3)
+    xi = model.V_u.tabulate_dof_coordinates()[rule.mids, :2].copy()
+    target = 0.5 * (X[rule.ends[:, 0]] + X[rule.ends[:, 1]])
+    correction = 0.0
+
+    def at(points):
+        return embedding(points.T).T if len(points) else np.zeros((0, 3))
+
+    for _ in range(iterations):
+        if not len(xi):
+            break
+        eps = 1e-6 * np.maximum(np.hypot(xi[:, 0], xi[:, 1]), 1.0)[:, None]
+        x = at(xi)
+        jac = np.stack([(at(xi + eps * [1.0, 0.0]) - x) / eps, (at(xi + eps * [0.0, 1.0]) - x) / eps], axis=2)
+        step = -np.einsum("nij,nj->ni", np.linalg.pinv(jac), x - target)
+        xi += step
+        correction = float(np.abs(step).max())
+    if len(xi):
+        X[rule.mids] = at(xi)
+    model.X0.x.scatter_forward()
+    model.accept()
+    from mpi4py import MPI
+
+    return model.comm.allreduce(correction, op=MPI.MAX)
+
+
+def remesh(model, size, elements_around: int, transfer: str = "field"):
+    """A new :class:`solvers.ale3d.AleShellModel` on a conformal chart of ``model``'s current surface,
+    its state moved there (module docstring); collective. Returns (new model, :class:`Meridian`).
+
+    ``size(d)``: the 3D element size (nm) at meridian arc length d (nm) from the collar ring;
+    ``elements_around``: the least number of elements around the neck (h ≤ 2π r/n).
+    The new model carries the old one's load (collar pressure, control, target radius) and its
+    reference collar radius and area (so constriction and area change stay measured from the start);
+    it is not solved.
+    """
+    meridian, field = sample_meridian(model)
+    t_ring = math.log(_ring_chart_radius(model))
+    s_ring = float(np.interp(-t_ring, -meridian.t, meridian.s))          # t decreases along s
+    profile = surfaces.RevolvedProfile(meridian.s, meridian.r, meridian.z)
+    n = float(elements_around)
+
+    def size_on_surface(s):
+        s = np.asarray(s, float)
+        return np.minimum(size(np.abs(s - s_ring)), 2.0 * math.pi * profile.radius(s) / n)
+
+    chart = charts.ring_annulus_chart(1.0, profile.outer_chart_radius, profile.chart_size(size_on_surface),
+                                      rings=[float(profile.chart_radius(s_ring))], comm=model.comm)
+
+    def embed(x):
+        rho = np.hypot(x[0], x[1])
+        s = profile.arclength(rho)
+        rho_old = np.exp(np.interp(s, meridian.s, meridian.t))
+        scale = rho_old / rho
+        return field(np.stack([x[0] * scale, x[1] * scale], axis=1)).T
+
+    def height(x):
+        return profile.height(profile.arclength(np.hypot(x[0], x[1])))
+
+    if transfer not in TRANSFERS:
+        raise ValueError(f"transfer must be one of {TRANSFERS}, got {transfer!r}")
+    embedding = embed if transfer == "field" else profile.embedding()
+    new = model.rebuilt(chart, embedding, height)
+    place_midedge_nodes(new, embedding)
+    new.set_control(model.control)
+    new.collar.update(float(model.collar.pressure.value))
+    new.target_radius = model.target_radius
+    new.reference_ring_radius = model.reference_ring_radius
+    new.reference_area = model.reference_area
+    log.info("remeshed: chart modulus %.4f (was %.4f), %d dofs (were %d), ring radius %.6f nm (was %.6f)",
+             math.log(profile.outer_chart_radius), math.log(model.chart.outer_radius / model.chart.inner_radius),
+             new.num_dofs, model.num_dofs, new.ring_radius(), model.ring_radius())
+    return new, meridian
