@@ -670,6 +670,16 @@ class Neck3dFemSection:
     ring_stiffness: float = param(100.0, type=float, units="pN/nm", ge=0.0, le=1e5,
                                   doc='"ale": k_r holding the collar ring\'s nodes at the collar height (meridionally; '
                                       '0: off)')
+    remesh_quality: float = param(0.6, type=float, ge=0.0, lt=1.0,
+                                  doc='"ale": remesh the surface (a new conformal chart of the current shape, the state '
+                                      'moved onto it: solvers/remesh.py) once the deformed elements\' least quality '
+                                      'falls below this, or when a step fails; 0: never')
+    neck_elements_around: int = param(48, type=int, ge=8, le=1000,
+                                      doc='"ale", remeshed meshes: at least this many elements around the neck (the '
+                                          'element size is at most 2π r / n where the radius r is small)')
+    remesh_transfer: str = param("field", type=str, choices=("field", "profile"),
+                                 doc='"ale": how a remesh moves the surface: "field" (the discrete surface itself, '
+                                     'any shape) or "profile" (its mean meridian revolved: exactly round)')
     ale_stability: str = param("reduced", type=str, choices=("reduced", "penalty"),
                                doc='"ale": the stability tangent: "reduced" (the Hessian on the motions the mesh '
                                    'rules allow: a saddle point, no parameter) or "penalty" (Hessian + '

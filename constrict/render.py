@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import importlib.util
 import logging
+import re
 import os
 import subprocess
 import sys
@@ -241,16 +242,21 @@ def render_run(run_dir: Path, *, time_label: str = "load", sections: dict[str, f
     run_dir = Path(run_dir)
     fields = run_dir / "fields"
     series = sorted(fields.glob("*.xdmf")) or sorted(fields.glob("*.pvd"))
+    # a remeshed run continues series <name> in <name>_mesh1, <name>_mesh2, ... (studies/neck3d.py)
+    groups: dict[str, list[tuple[int, Path]]] = {}
+    for path in series:
+        match = re.fullmatch(r"(.+)_mesh(\d+)", path.stem)
+        base, part = (match.group(1), int(match.group(2))) if match else (path.stem, 0)
+        groups.setdefault(base, []).append((part, path))
     if names is not None:
-        series = [path for path in series if path.stem in names]
-    if not series:
+        groups = {name: parts for name, parts in groups.items() if name in names}
+    if not groups:
         raise FileNotFoundError(f"{fields}: no field series (*.xdmf or *.pvd); was output.fields off?")
     figures = run_dir / "figures"
     figures.mkdir(exist_ok=True)
     written = []
-    for path in series:
-        name = path.stem
-        steps = list(read_series(path))
+    for name, parts in groups.items():
+        steps = [step for _, path in sorted(parts) for step in read_series(path)]
         if not steps:
             continue
         frames = render_series(steps, figures / f"{name}_frames", time_label=time_label, title=title or name)

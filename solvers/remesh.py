@@ -169,3 +169,72 @@ def remesh(model, size, elements_around: int, transfer: str = "field"):
              math.log(profile.outer_chart_radius), math.log(model.chart.outer_radius / model.chart.inner_radius),
              new.num_dofs, model.num_dofs, new.ring_radius(), model.ring_radius())
     return new, meridian
+
+
+class RemeshingPath:
+    """Natural-parameter continuation of a model that is remeshed on the way (physics-free).
+
+    ``remesh(model)`` returns a new, unsolved model carrying the old one's load (:func:`remesh`);
+    ``needs_remesh(model)`` says after each converged step whether to remesh now (e.g. the element
+    quality fell below a bound). A run of failed steps (:class:`solvers.continuation.ContinuationError`)
+    also triggers a remesh, once per converged state: if the steps fail again from the fresh mesh, the
+    error is raised. A new mesh must converge at the current load, else :class:`ContinuationError`
+    (the last converged state, on the old mesh, is kept). :attr:`model` is the current model,
+    :attr:`remeshes` one dict per remesh (load, dofs, Newton iterations, time); ``on_remesh(old, new)``
+    is called after each, before the next step.
+    """
+
+    def __init__(self, model, remesh, needs_remesh, on_remesh=None, max_remeshes: int = 100):
+        self.model = model
+        self._remesh = remesh
+        self._needs_remesh = needs_remesh
+        self._on_remesh = on_remesh
+        self.max_remeshes = int(max_remeshes)
+        self.remeshes: list[dict] = []
+
+    def _replace(self, load: float, why: str):
+        import time
+        from solvers.continuation import ContinuationError
+
+        if len(self.remeshes) >= self.max_remeshes:
+            raise ContinuationError(f"remesh at load {load:.6g}: {self.max_remeshes} remeshes already (max_remeshes)")
+        start = time.perf_counter()
+        new = self._remesh(self.model)
+        result = new.solve_at(load)
+        if not result.converged:
+            raise ContinuationError(f"remesh at load {load:.6g} ({why}): the new mesh did not converge "
+                                    f"({getattr(result, 'reason_name', 'diverged')})")
+        info = {"load": load, "why": why, "dofs": new.num_dofs, "old_dofs": self.model.num_dofs,
+                "iterations": result.iterations, "time_s": time.perf_counter() - start}
+        self.remeshes.append(info)
+        log.info("remeshed at load %.6g (%s): %d → %d dofs, %d Newton iterations, %.1f s", load, why,
+                 info["old_dofs"], info["dofs"], result.iterations, info["time_s"])
+        old, self.model = self.model, new
+        if self._on_remesh is not None:
+            self._on_remesh(old, new)
+
+    def steps(self, start: float, stop: float, rules):
+        """Yield :class:`solvers.continuation.Step` from ``start`` to ``stop`` (indices count on across
+        remeshes); raises :class:`ContinuationError` as :func:`solvers.continuation.natural_parameter`."""
+        import dataclasses
+        from solvers.continuation import ContinuationError, natural_parameter
+
+        load, count, fresh = start, 0, False
+        while True:
+            try:
+                for step in natural_parameter(self.model, load, stop, rules):
+                    load, fresh, count = step.load, False, count + 1
+                    rules = dataclasses.replace(rules, initial=step.step_size)
+                    yield dataclasses.replace(step, index=count)
+                    if self._needs_remesh(self.model):
+                        break
+                else:
+                    return
+                why = "element quality"
+            except ContinuationError as exc:
+                if fresh:
+                    raise
+                log.info("steps failed at load %.6g (%s): remeshing", load, exc)
+                why = "failed steps"
+            self._replace(load, why)
+            fresh = True

@@ -43,17 +43,25 @@ class StudyFailed(RuntimeError):
     """The 3D continuation ended before its target; the message says where and why."""
 
 
-def _size_function(cfg):
-    """3D element size h(s) (nm): collar_mesh_size within collar_refine_width of the collar, growing
-    by size_growth per nm beyond, up to mesh_size."""
+def _size_of_distance(cfg):
+    """3D element size h(d) (nm) at arc length d from the collar: collar_mesh_size within
+    collar_refine_width, growing by size_growth per nm beyond, up to mesh_size."""
     import numpy as np
 
-    f, c = cfg.fem, cfg.collar
+    f = cfg.fem
 
-    def size(s):
-        d = np.maximum(np.abs(np.asarray(s) - c.position) - f.collar_refine_width, 0.0)
-        return np.minimum(f.mesh_size, f.collar_mesh_size + f.size_growth * d)
+    def size(d):
+        beyond = np.maximum(np.abs(np.asarray(d, float)) - f.collar_refine_width, 0.0)
+        return np.minimum(f.mesh_size, f.collar_mesh_size + f.size_growth * beyond)
     return size
+
+
+def _size_function(cfg):
+    """3D element size h(s) (nm) at reference arc length s (:func:`_size_of_distance` from the collar)."""
+    import numpy as np
+
+    size, position = _size_of_distance(cfg), cfg.collar.position
+    return lambda s: size(np.asarray(s, float) - position)
 
 
 def build_model(cfg, comm=None):
@@ -193,6 +201,7 @@ def run(cfg, run) -> dict:
 
     def record(step: int, load: float, iterations: int, step_size: float) -> dict:
         rec = model.record(NECK_WINDOW)
+        rec.update(mesh_index=len(path.remeshes) if path is not None else 0, dofs=model.num_dofs)
         axi = _axisym_load_at(axisym_rows, rec["collar_radius_nm"])
         rec.update(step=step, newton_iterations=iterations, relax_iterations=model.relax_iterations,
                    relax_change=model.relax_change, shear_force_norm_pN=model.shear_force_norm(),
@@ -208,6 +217,7 @@ def run(cfg, run) -> dict:
         if writer is not None:
             writer.write(time_value, surface)
 
+    path = None
     rows = [record(0, 0.0, first.iterations, 0.0)]
     series.append(rows[0])
     write_fields(0.0)
@@ -215,11 +225,42 @@ def run(cfg, run) -> dict:
     stop_value = k.radius_min if k.mode == "radius" else k.pressure_max
     start_value = r0 if k.mode == "radius" else 0.0
     rules = StepRules(k.initial_step, k.min_step, k.max_step, max_failures=k.max_failures)
+    steps = natural_parameter(model, start_value, stop_value, rules)
+    if cfg.fem.formulation == "ale" and cfg.fem.remesh_quality > 0.0:
+        from solvers.remesh import RemeshingPath, remesh
+
+        size, f = _size_of_distance(cfg), cfg.fem
+        fresh_quality = [math.inf]             # the first mesh: the bound alone
+
+        def needs_remesh(current) -> bool:
+            """Below the bound, and below 95 % of what the mesh had when new (no remesh per step when
+            gmsh's own mesh is under the bound)."""
+            q = current.element_quality()["min_element_quality"]
+            return q < f.remesh_quality and q < 0.95 * fresh_quality[-1]
+
+        def on_remesh(old, new):
+            nonlocal model, writer
+            model = new
+            fresh_quality.append(new.element_quality()["min_element_quality"])
+            info = path.remeshes[-1]
+            run.log.info("remesh %d at collar radius %.4f nm (%s): %d -> %d dofs, Newton %d, %.1f s, quality %.3f",
+                         len(path.remeshes), info["load"], info["why"], info["old_dofs"], info["dofs"],
+                         info["iterations"], info["time_s"], fresh_quality[-1])
+            if fields is not None:
+                reference = new.reference_surface()          # collective
+                if writer is not None:
+                    writer.close()
+                    writer = SurfaceSeries(fields, f"{SERIES_NAME}_mesh{len(path.remeshes)}", cfg.output.format,
+                                           reference)
+
+        path = RemeshingPath(model, lambda current: remesh(current, size, f.neck_elements_around,
+                                                           f.remesh_transfer)[0], needs_remesh, on_remesh)
+        steps = path.steps(start_value, stop_value, rules)
     error = None
     curve_start = time.perf_counter()
     try:
         with run.progress(abs(stop_value - start_value), "3d") as bar:
-            for step in natural_parameter(model, start_value, stop_value, rules):
+            for step in steps:
                 rec = record(step.index, step.load, step.iterations, step.step_size)
                 rows.append(rec)
                 series.append(rec)
@@ -254,6 +295,7 @@ def run(cfg, run) -> dict:
                "stability_checked": bool(k.stability),
                "first_unstable_collar_radius_nm": next((r["collar_radius_nm"] for r in rows if not r.get("stable", 1)),
                                                        None),
+               "remeshes": path.remeshes if path is not None else [],
                "stopped": str(error) if error else ""}
     if run.is_root:
         (run.path / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")

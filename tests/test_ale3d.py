@@ -182,6 +182,47 @@ def test_slaved_stretched_ale_tube_reaches_10nm():
     assert rec["chart_stretch"] > 0.0
 
 
+def test_remeshed_tube_keeps_its_state_and_its_twin(ale_tube):
+    """Remeshing at a collar radius of 17 nm (solvers/remesh.py: a conformal chart of the current surface,
+    the state moved onto it, the mid-edge nodes placed at their chords) and solving again at the same
+    radius: Newton converges in at most 6 iterations, the ring is at the target, the line load moves
+    by less than 0.5 % and stays within 0.5 % of the axisymmetric twin (at 12.5 nm, measured:
+    −0.236 % before, +0.007 % after), the neck stays round (n = 1..6 < 1e-3), the new chart's modulus
+    ln ρ_out is the surface's (1/2π)∫dA/r² within 0.5 %, and the element quality is no worse."""
+    import math
+
+    from solvers import remesh
+    from solvers.axisym_neck import solve_radius
+    from solvers.continuation import StepRules, natural_parameter
+    from solvers.newton import assemble_scalar
+    from studies import neck3d
+
+    cfg, model, start = ale_tube
+    model.restore(start)
+    model.accept()
+    model.set_control("radius")
+    for _ in natural_parameter(model, model.ring_radius(), 17.0, StepRules(1.0, 0.01, 1.0)):
+        pass
+    before = model.collar.line_load
+    quality = model.element_quality()["min_element_quality"]
+    new, _ = remesh.remesh(model, neck3d._size_of_distance(cfg), cfg.fem.neck_elements_around)
+    result = new.solve_at(17.0)
+    assert result.converged and result.iterations <= 6, (result.reason_name, result.iterations)
+    assert new.ring_radius() == pytest.approx(17.0, abs=1e-6)
+    assert new.collar.line_load == pytest.approx(before, rel=5e-3)
+    axisym = solve_radius(neck3d.axisym_setup(cfg), 17.0).line_load
+    assert new.collar.line_load == pytest.approx(axisym, rel=5e-3)
+    shape = new.ring_shape()
+    assert max(shape[f"mode{n}_amplitude"] for n in range(1, 7)) < 1e-3
+    from constrict import compat
+
+    kin = new._kinematics
+    x = new.X0 + new.w
+    modulus = assemble_scalar(compat.form(kin.area_density / (x[0] ** 2 + x[1] ** 2) / (2 * math.pi) * new._dx))
+    assert math.log(new.chart.outer_radius / new.chart.inner_radius) == pytest.approx(modulus, rel=5e-3)
+    assert new.element_quality()["min_element_quality"] >= quality
+
+
 ALE_QUICK = ["neck3d_tube_quick", "--set", 'fem.formulation="ale"', "--set", 'collar.direction="normal"',
              "--set", "control.radius_min=18", "--set", "study.compare_axisym=false",
              "--set", "output.every=1", "--set", "output.figures=false"]
@@ -190,7 +231,8 @@ ALE_QUICK = ["neck3d_tube_quick", "--set", 'fem.formulation="ale"', "--set", 'co
 @pytest.mark.parametrize("options", [
     [],
     ["--set", "fem.slaved_midedges=true", "--set", 'fem.mesh_equation="stretched"'],
-], ids=["default", "slaved-stretched"])
+    ["--set", "fem.remesh_quality=0.99"],
+], ids=["default", "slaved-stretched", "remeshed"])
 def test_ale_two_processes_give_the_serial_curve(run_constrict, tmp_path, options):
     """`mpirun -n 2 constrict run neck3d_tube_quick` in ALE (to r_c = 18 nm) gives the serial series:
     the splitting field N̂ (an L2 projection solved by CG on the distributed mass matrix), the mesh
