@@ -74,6 +74,15 @@ def sample_meridian(model, samples: int = 2001, angles: int = 64) -> tuple[Merid
     return Meridian(t, s, r, z, ovality), field
 
 
+def _rounded(value: float, digits: int) -> float:
+    """``value`` to ``digits`` significant digits: gmsh's input, made the same for states that differ at
+    round-off. gmsh is deterministic but not continuous in its input (measured: an annulus chart whose outer
+    radius moves by 1e-14 relative gets another mesh, 21395 nodes instead of 21456), and a state solved on
+    two processes differs from the serial one at round-off; rounded, the serial and the parallel run mesh
+    the same chart unless a value lies within round-off of a rounding boundary (≈ 1e-13/1e-4 per size)."""
+    return float(f"{value:.{digits}g}")
+
+
 def _ring_chart_radius(model) -> float:
     """The chart radius of the model's collar ring (its nodes' mean; all processes)."""
     from mpi4py import MPI
@@ -142,8 +151,10 @@ def remesh(model, size, elements_around: int, transfer: str = "field"):
         s = np.asarray(s, float)
         return np.minimum(size(np.abs(s - s_ring)), 2.0 * math.pi * profile.radius(s) / n)
 
-    chart = charts.ring_annulus_chart(1.0, profile.outer_chart_radius, profile.chart_size(size_on_surface),
-                                      rings=[float(profile.chart_radius(s_ring))], comm=model.comm)
+    chart_size = profile.chart_size(size_on_surface)
+    chart = charts.ring_annulus_chart(1.0, _rounded(profile.outer_chart_radius, 10),
+                                      lambda rho: _rounded(float(chart_size(rho)), 4),
+                                      rings=[_rounded(float(profile.chart_radius(s_ring)), 10)], comm=model.comm)
 
     def embed(x):
         rho = np.hypot(x[0], x[1])

@@ -52,6 +52,16 @@ while r > rmin + 1e-9:
             break
     t1 = time.perf_counter()
     model, mer = remesh.remesh(model, size, around, args.get("transfer", "field"))
+    if "debug" in args:
+        sys.path.insert(0, "/tmp")
+        from dbg_parts import parts
+        import logging
+        logging.basicConfig(level=logging.WARNING)
+        logging.getLogger("solvers.newton").setLevel(logging.DEBUG)
+        logging.getLogger("solvers.remesh").setLevel(logging.INFO)
+        P0 = parts(model)
+        print("  initial residual parts:", {k: P0[k] for k in ("physics", "extra0", "MidEdgeRule", "RingRule")},
+              "top physics at", model.positions()[P0["physics_top"][1] // 3][:3].round(2).tolist(), flush=True)
     res = model.solve_at(r)
     remeshed_here = True
     rec = model.record(10.0)
