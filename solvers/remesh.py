@@ -37,7 +37,7 @@ from geometry.transfer import ChartField
 
 log = logging.getLogger(__name__)
 
-__all__ = ["Meridian", "sample_meridian", "place_midedge_nodes", "remesh", "TRANSFERS"]
+__all__ = ["Meridian", "sample_meridian", "place_midedge_nodes", "remesh", "settle", "RemeshingPath", "TRANSFERS"]
 
 #: how :func:`remesh` moves the surface: the old field itself, or the revolved mean meridian (round)
 TRANSFERS = ("field", "profile")
@@ -182,12 +182,73 @@ def remesh(model, size, elements_around: int, transfer: str = "field"):
     return new, meridian
 
 
+class _ResidualShift:
+    """The nodal term −w F₀ of :class:`solvers.newton.NewtonSolver` (``nodal``): the homotopy of :func:`settle`."""
+
+    def __init__(self, residual):
+        self.residual = residual
+        self.weight = 1.0
+
+    def add_residual(self, b):
+        b.axpy(-self.weight, self.residual)
+
+    def add_jacobian(self, A):
+        """The shift is constant: nothing to add."""
+
+
+def settle(model, load: float, first: float = 0.5, smallest: float = 1.0 / 64.0):
+    """Solve a remeshed ``model`` at ``load`` from its transferred state, by the Newton homotopy
+
+        F(u, P) − (1 − τ) F₀ = 0,   τ: 0 → 1,
+
+    F₀ the residual of the transferred state (a fresh discretisation's residual: the old surface sampled
+    by new elements), the splitting field N̂ held; then the model's own solve at ``load``. Returns that
+    :class:`solvers.newton.NewtonResult` (``iterations`` summed over the homotopy), or the first failed
+    one once a step of τ below ``smallest`` fails. Collective.
+
+    Why: measured on the quick tube, the transferred state's residual grows as the neck narrows (68 pN at a
+    collar radius of 12.5 nm, 185 pN at 8 nm) and from 8 nm on a plain Newton solve diverges (its first update
+    raises ‖F‖ to 2300 pN); the homotopy removes F₀ in steps (τ = ½, 1 first; halved on a failure).
+    """
+    import dataclasses
+
+    from constrict import compat
+
+    newton = model.newton
+    model.set_load(load)
+    model.accept()
+    residual = newton.vector.duplicate()
+    newton._assemble_residual(newton.snes, compat.petsc_vec(model.w), residual)
+    shift = _ResidualShift(residual)
+    newton.nodal = tuple(newton.nodal) + (shift,)
+    tau, step, iterations = 0.0, float(first), 0
+    try:
+        while tau < 1.0:
+            target = min(1.0, tau + step)
+            shift.weight = 1.0 - target
+            snapshot = model.save()
+            result = model._solve_once()
+            if result.converged:
+                tau, iterations = target, iterations + result.iterations
+                continue
+            model.restore(snapshot)
+            step *= 0.5
+            log.info("settle: the homotopy step to τ = %.4g failed (%s); step %.4g", target, result.reason_name, step)
+            if step < smallest:
+                return dataclasses.replace(result, iterations=iterations + result.iterations)
+    finally:
+        newton.nodal = tuple(term for term in newton.nodal if term is not shift)
+        residual.destroy()
+    result = model.solve_at(load)
+    return dataclasses.replace(result, iterations=iterations + result.iterations)
+
+
 class RemeshingPath:
     """Natural-parameter continuation of a model that is remeshed on the way (physics-free).
 
     ``remesh(model)`` returns a new, unsolved model carrying the old one's load (:func:`remesh`);
     ``needs_remesh(model)`` says after each converged step whether to remesh now (e.g. the element
-    quality fell below a bound). A run of failed steps (:class:`solvers.continuation.ContinuationError`)
+    quality fell below a bound). The new model is solved at the current load by :func:`settle`. A run of failed steps (:class:`solvers.continuation.ContinuationError`)
     also triggers a remesh, once per converged state: if the steps fail again from the fresh mesh, the
     error is raised. A new mesh must converge at the current load, else :class:`ContinuationError`
     (the last converged state, on the old mesh, is kept). :attr:`model` is the current model,
@@ -211,7 +272,7 @@ class RemeshingPath:
             raise ContinuationError(f"remesh at load {load:.6g}: {self.max_remeshes} remeshes already (max_remeshes)")
         start = time.perf_counter()
         new = self._remesh(self.model)
-        result = new.solve_at(load)
+        result = settle(new, load)
         if not result.converged:
             raise ContinuationError(f"remesh at load {load:.6g} ({why}): the new mesh did not converge "
                                     f"({getattr(result, 'reason_name', 'diverged')})")

@@ -52,6 +52,7 @@ while r > rmin + 1e-9:
             break
     t1 = time.perf_counter()
     model, mer = remesh.remesh(model, size, around, args.get("transfer", "field"))
+    print(f"  fresh mesh before the solve: q={model.element_quality()['min_element_quality']:.3f}", flush=True)
     if "debug" in args:
         sys.path.insert(0, "/tmp")
         from dbg_parts import parts
@@ -62,7 +63,7 @@ while r > rmin + 1e-9:
         P0 = parts(model)
         print("  initial residual parts:", {k: P0[k] for k in ("physics", "extra0", "MidEdgeRule", "RingRule")},
               "top physics at", model.positions()[P0["physics_top"][1] // 3][:3].round(2).tolist(), flush=True)
-    res = model.solve_at(r)
+    res = remesh.settle(model, r)
     remeshed_here = True
     rec = model.record(10.0)
     axi = twin.line_load(rec["collar_radius_nm"])
