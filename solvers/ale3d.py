@@ -75,6 +75,10 @@ without it the vertices, solving only their own rows while the mid-edge nodes si
 energy's optimum, slid along the tube (−8 nm at a collar radius of 17 nm), taking the chart's
 refined band away from the collar.
 
+Past what any fixed chart allows: :mod:`solvers.remesh` gives the surface a new conformal chart of its
+current shape and moves the state onto it (:meth:`AleShellModel.rebuilt`), which the physics allows
+exactly because it depends on the surface only (the tension reservoir, the collar in the current height).
+
 The collar ring's nodes follow a rule too (:class:`RingRule`: at the collar's height z_c): radius
 control holds their mean radius, and the band acts at the current height, so the ring must stay
 under the band, whatever the mesh equation does along the tube.
