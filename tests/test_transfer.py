@@ -43,7 +43,7 @@ SCRIPT = textwrap.dedent("""
 
 
 def _run(tmp_path, nprocs: int):
-    from conftest import mpirun_prefix
+    from conftest import _env, mpirun_prefix
 
     script = tmp_path / "transfer_check.py"
     script.write_text(SCRIPT)
@@ -51,9 +51,9 @@ def _run(tmp_path, nprocs: int):
     cmd = [sys.executable, str(script), str(out)]
     if nprocs > 1:
         cmd = mpirun_prefix(nprocs) + cmd
-    res = subprocess.run(cmd, capture_output=True, text=True, timeout=300,
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=_env(),
                          cwd=str(__import__("pathlib").Path(__file__).resolve().parents[1]))
-    assert res.returncode == 0, res.stderr[-2000:]
+    assert res.returncode == 0, f"exit {res.returncode}\nstdout: {res.stdout[-1000:]}\nstderr: {res.stderr[-2000:]}"
     err_in, err_edge = map(float, res.stdout.split()[-2:])
     return err_in, err_edge, np.load(out)
 
