@@ -37,6 +37,18 @@ def ale_tube():
     return cfg, model, model.save()
 
 
+def drive_to(model, start, radius: float, step: float):
+    """From the unpinched state ``start``, radius control to the collar radius ``radius`` (nm) in steps
+    of at most ``step``."""
+    from solvers.continuation import StepRules, natural_parameter
+
+    model.restore(start)
+    model.accept()
+    model.set_control("radius")
+    for _ in natural_parameter(model, model.ring_radius(), radius, StepRules(step, 0.01, step)):
+        pass
+
+
 def test_unpinched_ale_tube_is_the_equilibrium_cylinder(ale_tube):
     """At zero load: the residual at Newton's tolerance, the collar radius and the axial force of the
     exact tube within 0.05 % and 0.1 % (quick mesh; measured +0.003 % and +0.02 %, with the mid-edge
@@ -90,15 +102,10 @@ def test_ale_tube_passes_the_old_stall_and_keeps_its_mesh_rule(ale_tube):
     import numpy as np
 
     from solvers.axisym_neck import solve_radius
-    from solvers.continuation import StepRules, natural_parameter
     from studies import neck3d
 
     cfg, model, start = ale_tube
-    model.restore(start)
-    model.accept()
-    model.set_control("radius")
-    for _ in natural_parameter(model, model.ring_radius(), 12.0, StepRules(0.5, 0.01, 0.5)):
-        pass
+    drive_to(model, start, 12.0, 0.5)
     radius = model.ring_radius()
     assert radius == pytest.approx(12.0, abs=1e-6)
     axisym = solve_radius(neck3d.axisym_setup(cfg), radius).line_load
@@ -195,16 +202,11 @@ def test_remeshed_tube_keeps_its_state_and_its_twin(ale_tube):
 
     from solvers import remesh
     from solvers.axisym_neck import solve_radius
-    from solvers.continuation import StepRules, natural_parameter
     from solvers.newton import assemble_scalar
     from studies import neck3d
 
     cfg, model, start = ale_tube
-    model.restore(start)
-    model.accept()
-    model.set_control("radius")
-    for _ in natural_parameter(model, model.ring_radius(), 17.0, StepRules(1.0, 0.01, 1.0)):
-        pass
+    drive_to(model, start, 17.0, 1.0)
     before = model.collar.line_load
     new, _ = remesh.remesh(model, neck3d._size_of_distance(cfg), cfg.fem.neck_elements_around)
     result = new.solve_at(17.0)
