@@ -1,7 +1,12 @@
 """The quick ALE tube driven by radius control, remeshed (solvers/remesh.py) whenever the element quality
 falls below ``q=`` or a step fails; the line load against the axisymmetric twin at every step.
 
-    .venv/bin/python benchmarks/ale_stall/remesh.py rmin=2 step=0.5 q=0.6 around=48 [set:KEY=VALUE ...]
+    .venv/bin/python benchmarks/ale_stall/remesh.py rmin=2 step=0.5 q=0.6 around=48 [transfer=profile] [stab=10]
+        [set:KEY=VALUE ...]
+
+``stab=R``: the stability check of the state (reduced tangent: the negative pivots beyond the constraint
+rows, the lowest θ and its mode) at every step with a collar radius at most R nm; ``debug=1``: the
+residual's parts and Newton's iterations at each remesh.
 """
 import math, sys, time
 from pathlib import Path
@@ -42,6 +47,13 @@ while r > rmin + 1e-9:
             print(f"r={rec['collar_radius_nm']:.4f} L={rec['line_load_pN_per_nm']:.5f} err={rec['line_load_pN_per_nm']/axi-1:+.4%} "
                   f"its={st.iterations} q={rec['min_element_quality']:.3f} pinch={rec['pinch_radius_nm']:.3f} "
                   f"m1={rec['mode1_amplitude']:.1e} t={time.perf_counter()-t0:.1f}", flush=True)
+            stab_below = float(args.get("stab", 0))
+            if rec["collar_radius_nm"] <= stab_below:
+                ts = time.perf_counter()
+                cols = neck3d.stability_columns(model)
+                print(f"  stability: excess {cols['negative_excess']}, zero {cols['zero_pivots']}, lowest θ "
+                      f"{cols['lowest_eigenvalue_pN_per_nm3']:.4e} pN/nm³, n = {cols['lowest_mode_n']}, normal fraction "
+                      f"{cols['lowest_mode_normal_fraction']:.2f} ({time.perf_counter()-ts:.1f} s)", flush=True)
             if rec["min_element_quality"] < qmin:
                 break
         else:
