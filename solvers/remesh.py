@@ -141,6 +141,8 @@ def remesh(model, size, elements_around: int, transfer: str = "field"):
     reference collar radius and area (so constriction and area change stay measured from the start);
     it is not solved.
     """
+    if transfer not in TRANSFERS:
+        raise ValueError(f"transfer must be one of {TRANSFERS}, got {transfer!r}")
     meridian, field = sample_meridian(model)
     t_ring = math.log(_ring_chart_radius(model))
     s_ring = float(np.interp(-t_ring, -meridian.t, meridian.s))          # t decreases along s
@@ -166,8 +168,6 @@ def remesh(model, size, elements_around: int, transfer: str = "field"):
     def height(x):
         return profile.height(profile.arclength(np.hypot(x[0], x[1])))
 
-    if transfer not in TRANSFERS:
-        raise ValueError(f"transfer must be one of {TRANSFERS}, got {transfer!r}")
     embedding = embed if transfer == "field" else profile.embedding()
     new = model.rebuilt(chart, embedding, height)
     place_midedge_nodes(new, embedding)
@@ -248,8 +248,8 @@ class RemeshingPath:
 
     ``remesh(model)`` returns a new, unsolved model carrying the old one's load (:func:`remesh`);
     ``needs_remesh(model)`` says after each converged step whether to remesh now (e.g. the element
-    quality fell below a bound). The new model is solved at the current load by :func:`settle`. A run of failed steps (:class:`solvers.continuation.ContinuationError`)
-    also triggers a remesh, once per converged state: if the steps fail again from the fresh mesh, the
+    quality fell below a bound). The new model is solved at the current load by :func:`settle`. A run
+    of failed steps (:class:`solvers.continuation.ContinuationError`) also triggers a remesh, once per converged state: if the steps fail again from the fresh mesh, the
     error is raised. A new mesh must converge at the current load, else :class:`ContinuationError`
     (the last converged state, on the old mesh, is kept). :attr:`model` is the current model,
     :attr:`remeshes` one dict per remesh (load, dofs, Newton iterations, time); ``on_remesh(old, new)``
