@@ -699,7 +699,11 @@ class Neck3dFemSection:
     relax_rtol: float = param(1e-7, type=float, gt=0.0, le=1e-2,
                               doc="fewer passes when the response (pressure or collar radius) changed less than this "
                                   "(relative) in the last one")
-    quadrature_degree: int = param(6, type=int, ge=2, le=12, doc="quadrature degree of every form")
+    quadrature_degree: int = param(6, type=int, ge=2, le=12,
+                                   doc="quadrature degree of every form but the collar band's terms")
+    collar_quadrature_degree: int = param(12, type=int, ge=2, le=20,
+                                          doc="quadrature degree of the collar band's terms (its tanh edges are "
+                                              "narrower than the elements: benchmarks/ale3d.md, 'collar quadrature')")
     newton_rtol: float = param(1e-10, type=float, gt=0.0, le=1e-2, doc="Newton relative residual tolerance")
     newton_atol: float = param(1e-6, type=float, units="pN", gt=0.0, le=1e-1, doc="Newton absolute residual tolerance")
     newton_max_it: int = param(15, type=int, ge=1, le=1000, doc="Newton iterations per solve")

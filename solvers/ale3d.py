@@ -109,7 +109,8 @@ from petsc4py import PETSc
 
 from constrict import compat
 from solvers.newton import NewtonSolver, assemble_scalar
-from solvers.shell3d import PETSC_PREFIX, BandLoad, ShellModel, chart_measures, element_sizes, shell_surface
+from solvers.shell3d import (PETSC_PREFIX, BandLoad, ShellModel, chart_measures, collar_measure, element_sizes,
+                             shell_surface)
 from weakforms import collar as collar_band
 from weakforms import helfrich as hf
 
@@ -473,7 +474,8 @@ class AleShellModel(ShellModel):
         held = [tag for tag, cond in self.edges.items() if cond.hold_normal]
         if held:
             energy += hf.rotation_condition_terms(kin, nu, ref.normal, p, h_cell) * ds(tuple(held))
-        energy += self.collar.energy(x, kin, dx)
+        dx_collar = collar_measure(mesh, self.collar_quadrature_degree)
+        energy += self.collar.energy(x, kin, dx_collar)
 
         # the splitting field N̂: the normal of the last converged state, L2-projected onto [P2]³
         # (M N = ∫ n·φ dA, CG on the mass matrix of the current surface) and made unit at the nodes
@@ -505,12 +507,12 @@ class AleShellModel(ShellModel):
         self.mesh_forms = (compat.form(mesh_eq), compat.form(ufl.derivative(mesh_eq, self.w, du)))
         self.reaction_form = compat.form(physics)       # ∂Π/∂u: the edge reactions (axial force)
         self._hessian = ufl.derivative(physics, self.w, du)   # compiled by stability() only
-        self.load_form = compat.form(ufl.replace(ufl.derivative(self.collar.energy(x, kin, dx, unit), self.w, v),
+        self.load_form = compat.form(ufl.replace(ufl.derivative(self.collar.energy(x, kin, dx_collar, unit), self.w, v),
                                                  {v: v_n}))
         self.scalar_forms = {
             "bending": compat.form(hf.bending_energy(kin, p, dx)),
             "area": compat.form(kin.area_density * dx),
-            "collar_volume": compat.form(self.collar.energy(x, kin, dx, unit)),
+            "collar_volume": compat.form(self.collar.energy(x, kin, dx_collar, unit)),
         }
         q = ufl.TestFunction(self.V_dg0)
         self._cell_H = compat.form(kin.mean_curvature * kin.area_density * q * dx)

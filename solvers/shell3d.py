@@ -144,6 +144,18 @@ def chart_measures(chart, quadrature_degree: int):
             ufl.Measure("ds", domain=mesh, subdomain_data=chart.facet_tags, metadata=md))
 
 
+def collar_measure(mesh, degree: int):
+    """dx at the collar band's own quadrature ``degree`` (``fem.collar_quadrature_degree``).
+
+    Why: the band φ has tanh edges of width w (0.25 nm in the study) inside elements of 0.5–1 nm, and the
+    degree of the elastic terms does not resolve them. Measured on the quick ALE tube at a collar radius of
+    10 nm (benchmarks/ale3d.md, "collar quadrature"): ∫φ dA is 0.50 % too large at degree 6, 0.03 % at 8,
+    5e-6 at 12 (against degree 16), and since the collar radius is controlled, the line load takes that
+    error with the opposite sign, changing with the mesh (−0.26 %, +0.07 %, −0.07 % at three sizes).
+    """
+    return ufl.Measure("dx", domain=mesh, metadata={"quadrature_degree": degree})
+
+
 def element_sizes(mesh, ref):
     """Reference element size in nm, h = chart diameter × √(dA0/dξ), and its mean over an edge."""
     h_cell = ufl.CellDiameter(mesh) * ufl.sqrt(ref.area_density)
@@ -213,7 +225,8 @@ class ShellModel:
         (σ is the initial λ: the unpinched state's tension).
     fem_options : penalty_alpha, shear_modulus (μ0), shear_curvature_factor (c),
         shear_projection ("tangential" or "none"), relax_passes, relax_rtol,
-        quadrature_degree, newton_rtol, newton_atol, newton_max_it.
+        quadrature_degree, collar_quadrature_degree (optional: else quadrature_degree), newton_rtol,
+        newton_atol, newton_max_it.
     edges : {chart tag: EdgeCondition}.
     collar : dict of :class:`CollarLoad`'s keyword arguments (position, width, ...).
     """
@@ -253,6 +266,8 @@ class ShellModel:
             c0=const(membrane.spontaneous_curvature), shear=const(fem_options.shear_modulus),
             alpha=const(fem_options.penalty_alpha))
         self.collar = self._make_collar(collar)
+        self.collar_quadrature_degree = int(getattr(fem_options, "collar_quadrature_degree",
+                                                    fem_options.quadrature_degree))
         self._build_forms(fem_options.quadrature_degree)
         self._build_bcs()
         self._build_ring()
@@ -328,7 +343,8 @@ class ShellModel:
         held = [tag for tag, cond in self.edges.items() if cond.hold_normal]
         if held:
             energy += hf.rotation_condition_terms(kin, nu, ref.normal, p, h_cell) * ds(tuple(held))
-        collar_energy = self.collar.energy(x, ref, dx)
+        dx_collar = collar_measure(mesh, self.collar_quadrature_degree)
+        collar_energy = self.collar.energy(x, ref, dx_collar)
         if collar_energy is not None:
             energy += collar_energy
         v = ufl.TestFunction(self.W)
@@ -345,13 +361,13 @@ class ShellModel:
         else:
             stab_residual = ufl.derivative(shear_energy, self.w, v)
         self._stab_residual = stab_residual      # a cell integral: the stability tangent swaps it (stability())
-        work = self.collar.virtual_work(kin, ref, v_u, dx)
+        work = self.collar.virtual_work(kin, ref, v_u, dx_collar)
         if work is not None:
             residual += work
         unit = fem.Constant(mesh, PETSc.ScalarType(1.0))
         # ∂F/∂P: the collar's residual at P = 1 (F is linear in P)
-        load = (ufl.derivative(self.collar.energy(x, ref, dx, unit), self.w, v)
-                if self.collar.direction == "radial" else self.collar.virtual_work(kin, ref, v_u, dx, unit))
+        load = (ufl.derivative(self.collar.energy(x, ref, dx_collar, unit), self.w, v)
+                if self.collar.direction == "radial" else self.collar.virtual_work(kin, ref, v_u, dx_collar, unit))
         self.energy = energy
         self._shear_energy = shear_energy
         self.residual_form = compat.form(residual)
