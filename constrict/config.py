@@ -677,6 +677,10 @@ class Neck3dFemSection:
     neck_elements_around: int = param(48, type=int, ge=8, le=1000,
                                       doc='"ale", remeshed meshes: at least this many elements around the neck (the '
                                           'element size is at most 2π r / n where the radius r is small)')
+    remesh_slaved_midedges: bool = param(True, type=bool,
+                                         doc='"ale": remeshed meshes slave their mid-edge nodes (as slaved_midedges; '
+                                             'without it a fresh mesh of a neck narrower than 8 nm slides along the '
+                                             'surface as it is solved: benchmarks/ale3d.md, "Fresh meshes")')
     remesh_transfer: str = param("field", type=str, choices=("field", "profile"),
                                  doc='"ale": how a remesh moves the surface: "field" (the discrete surface itself, '
                                      'any shape) or "profile" (its mean meridian revolved: exactly round)')

@@ -426,10 +426,14 @@ class AleShellModel(ShellModel):
         self.relax_passes = 0           # nothing to relax: no shear stabilisation
         self.accept()
 
-    def rebuilt(self, chart, embedding, coordinate) -> "AleShellModel":
+    def rebuilt(self, chart, embedding, coordinate, **changes) -> "AleShellModel":
         """The same model (membrane, options, edges, collar, mesh rules) on another chart, its reference
-        X0 = ``embedding``: a remeshed surface (:mod:`solvers.remesh`; collective, unsolved)."""
-        setup = dict(self._setup)
+        X0 = ``embedding``: a remeshed surface (:mod:`solvers.remesh`; collective, unsolved).
+        ``changes``: keyword arguments of the constructor to set otherwise (e.g. ``slaved_midedges``)."""
+        unknown = set(changes) - set(self._setup) - {"membrane", "fem_options", "edges", "collar"}
+        if unknown:
+            raise TypeError(f"rebuilt: unknown model options {sorted(unknown)}")
+        setup = {**self._setup, **changes}
         return type(self)(chart, embedding, coordinate, setup.pop("membrane"), setup.pop("fem_options"),
                           setup.pop("edges"), setup.pop("collar"), **setup)
 

@@ -131,12 +131,13 @@ def place_midedge_nodes(model, embedding, iterations: int = 4) -> float:
     return model.comm.allreduce(correction, op=MPI.MAX)
 
 
-def remesh(model, size, elements_around: int, transfer: str = "field"):
+def remesh(model, size, elements_around: int, transfer: str = "field", **changes):
     """A new :class:`solvers.ale3d.AleShellModel` on a conformal chart of ``model``'s current surface,
     its state moved there (module docstring); collective. Returns (new model, :class:`Meridian`).
 
     ``size(d)``: the 3D element size (nm) at meridian arc length d (nm) from the collar ring;
-    ``elements_around``: the least number of elements around the neck (h ≤ 2π r/n).
+    ``elements_around``: the least number of elements around the neck (h ≤ 2π r/n); ``changes``: model
+    options the new model takes otherwise (:meth:`solvers.ale3d.AleShellModel.rebuilt`).
     The new model carries the old one's load (collar pressure, control, target radius) and its
     reference collar radius and area (so constriction and area change stay measured from the start);
     it is not solved.
@@ -169,7 +170,7 @@ def remesh(model, size, elements_around: int, transfer: str = "field"):
         return profile.height(profile.arclength(np.hypot(x[0], x[1])))
 
     embedding = embed if transfer == "field" else profile.embedding()
-    new = model.rebuilt(chart, embedding, height)
+    new = model.rebuilt(chart, embedding, height, **changes)
     place_midedge_nodes(new, embedding)
     new.set_control(model.control)
     new.collar.update(float(model.collar.pressure.value))

@@ -253,8 +253,9 @@ def run(cfg, run) -> dict:
                     writer = SurfaceSeries(fields, f"{SERIES_NAME}_mesh{len(path.remeshes)}", cfg.output.format,
                                            reference)
 
-        path = RemeshingPath(model, lambda current: remesh(current, size, f.neck_elements_around,
-                                                           f.remesh_transfer)[0], needs_remesh, on_remesh)
+        path = RemeshingPath(model, lambda current: remesh(current, size, f.neck_elements_around, f.remesh_transfer,
+                                                           slaved_midedges=f.remesh_slaved_midedges)[0],
+                             needs_remesh, on_remesh)
         steps = path.steps(start_value, stop_value, rules)
     error = None
     curve_start = time.perf_counter()

@@ -208,12 +208,15 @@ def test_remeshed_tube_keeps_its_state_and_its_twin(ale_tube):
     cfg, model, start = ale_tube
     drive_to(model, start, 17.0, 1.0)
     before = model.collar.line_load
-    new, _ = remesh.remesh(model, neck3d._size_of_distance(cfg), cfg.fem.neck_elements_around)
+    new, _ = remesh.remesh(model, neck3d._size_of_distance(cfg), cfg.fem.neck_elements_around,
+                           slaved_midedges=cfg.fem.remesh_slaved_midedges)
     result = new.solve_at(17.0)
     assert result.converged and result.iterations <= 6, (result.reason_name, result.iterations)
     assert new.ring_radius() == pytest.approx(17.0, abs=1e-6)
     assert new.collar.line_load == pytest.approx(before, rel=5e-3)
     axisym = solve_radius(neck3d.axisym_setup(cfg), 17.0).line_load
+    print(f"line load (pN/nm): before {before:.6f}, remeshed {new.collar.line_load:.6f}, twin {axisym:.6f}; "
+          f"{result.iterations} Newton iterations, quality {new.element_quality()['min_element_quality']:.3f}")
     assert new.collar.line_load == pytest.approx(axisym, rel=5e-3)
     shape = new.ring_shape()
     assert max(shape[f"mode{n}_amplitude"] for n in range(1, 7)) < 1e-3

@@ -63,7 +63,8 @@ while r > rmin + 1e-9:
         if remeshed_here:
             break
     t1 = time.perf_counter()
-    model, mer = remesh.remesh(model, size, around, args.get("transfer", "field"))
+    model, mer = remesh.remesh(model, size, around, args.get("transfer", "field"),
+                               slaved_midedges=f.remesh_slaved_midedges)
     print(f"  fresh mesh before the solve: q={model.element_quality()['min_element_quality']:.3f}", flush=True)
     if "debug" in args:
         sys.path.insert(0, "/tmp")
