@@ -680,7 +680,8 @@ class Neck3dFemSection:
     remesh_slaved_midedges: bool = param(True, type=bool,
                                          doc='"ale": remeshed meshes slave their mid-edge nodes (as slaved_midedges; '
                                              'without it a fresh mesh of a neck narrower than 8 nm slides along the '
-                                             'surface as it is solved: benchmarks/ale3d.md, "Fresh meshes")')
+                                             'surface as it is solved: benchmarks/ale3d.md, "Collar quadrature, and '
+                                             'the fresh meshes of a narrow neck")')
     remesh_transfer: str = param("field", type=str, choices=("field", "profile"),
                                  doc='"ale": how a remesh moves the surface: "field" (the discrete surface itself, '
                                      'any shape) or "profile" (its mean meridian revolved: exactly round)')
@@ -707,7 +708,7 @@ class Neck3dFemSection:
                                    doc="quadrature degree of every form but the collar band's terms")
     collar_quadrature_degree: int = param(12, type=int, ge=2, le=20,
                                           doc="quadrature degree of the collar band's terms (its tanh edges are "
-                                              "narrower than the elements: benchmarks/ale3d.md, 'collar quadrature')")
+                                              "narrower than the elements: benchmarks/ale3d.md, 'Collar quadrature')")
     newton_rtol: float = param(1e-10, type=float, gt=0.0, le=1e-2, doc="Newton relative residual tolerance")
     newton_atol: float = param(1e-6, type=float, units="pN", gt=0.0, le=1e-1, doc="Newton absolute residual tolerance")
     newton_max_it: int = param(15, type=int, ge=1, le=1000, doc="Newton iterations per solve")

@@ -511,12 +511,12 @@ class AleShellModel(ShellModel):
         self.mesh_forms = (compat.form(mesh_eq), compat.form(ufl.derivative(mesh_eq, self.w, du)))
         self.reaction_form = compat.form(physics)       # ∂Π/∂u: the edge reactions (axial force)
         self._hessian = ufl.derivative(physics, self.w, du)   # compiled by stability() only
-        self.load_form = compat.form(ufl.replace(ufl.derivative(self.collar.energy(x, kin, dx_collar, unit), self.w, v),
-                                                 {v: v_n}))
+        collar_at_unit = self.collar.energy(x, kin, dx_collar, unit)
+        self.load_form = compat.form(ufl.replace(ufl.derivative(collar_at_unit, self.w, v), {v: v_n}))
         self.scalar_forms = {
             "bending": compat.form(hf.bending_energy(kin, p, dx)),
             "area": compat.form(kin.area_density * dx),
-            "collar_volume": compat.form(self.collar.energy(x, kin, dx_collar, unit)),
+            "collar_volume": compat.form(collar_at_unit),
         }
         q = ufl.TestFunction(self.V_dg0)
         self._cell_H = compat.form(kin.mean_curvature * kin.area_density * q * dx)

@@ -149,9 +149,10 @@ def collar_measure(mesh, degree: int):
 
     Why: the band φ has tanh edges of width w (0.25 nm in the study) inside elements of 0.5–1 nm, and the
     degree of the elastic terms does not resolve them. Measured on the quick ALE tube at a collar radius of
-    10 nm (benchmarks/ale3d.md, "collar quadrature"): ∫φ dA is 0.50 % too large at degree 6, 0.03 % at 8,
-    5e-6 at 12 (against degree 16), and since the collar radius is controlled, the line load takes that
-    error with the opposite sign, changing with the mesh (−0.26 %, +0.07 %, −0.07 % at three sizes).
+    10 nm (benchmarks/ale3d.md, "Collar quadrature, and the fresh meshes of a narrow neck"): ∫φ dA is
+    0.50 % too large at degree 6, 0.03 % at 8, 5e-6 at 12 (against degree 16), and since the collar radius
+    is controlled, the line load takes that error with the opposite sign, changing with the mesh (−0.26 %,
+    +0.07 %, −0.07 % at three sizes).
     """
     return ufl.Measure("dx", domain=mesh, metadata={"quadrature_degree": degree})
 
