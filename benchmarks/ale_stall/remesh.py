@@ -5,8 +5,8 @@ falls below ``q=`` or a step fails; the line load against the axisymmetric twin 
         [set:KEY=VALUE ...]
 
 ``stab=R``: the stability check of the state (reduced tangent: the negative pivots beyond the constraint
-rows, the lowest θ and its mode) at every step with a collar radius at most R nm; ``debug=1``: the
-residual's parts and Newton's iterations at each remesh.
+rows, the lowest θ and its mode) at every step with a collar radius at most R nm; ``log=1``: the
+solvers' log (Newton, the settle homotopy) from the first remesh on.
 """
 import math, sys, time
 from pathlib import Path
@@ -66,16 +66,9 @@ while r > rmin + 1e-9:
     model, mer = remesh.remesh(model, size, around, args.get("transfer", "field"),
                                slaved_midedges=f.remesh_slaved_midedges)
     print(f"  fresh mesh before the solve: q={model.element_quality()['min_element_quality']:.3f}", flush=True)
-    if "debug" in args:
-        sys.path.insert(0, "/tmp")
-        from dbg_parts import parts
+    if "log" in args:
         import logging
-        logging.basicConfig(level=logging.WARNING)
-        logging.getLogger("solvers.newton").setLevel(logging.DEBUG)
-        logging.getLogger("solvers.remesh").setLevel(logging.INFO)
-        P0 = parts(model)
-        print("  initial residual parts:", {k: P0[k] for k in ("physics", "extra0", "MidEdgeRule", "RingRule")},
-              "top physics at", model.positions()[P0["physics_top"][1] // 3][:3].round(2).tolist(), flush=True)
+        logging.basicConfig(level=logging.INFO, format="%(name)s: %(message)s", force=True)
     res = remesh.settle(model, r)
     remeshed_here = True
     rec = model.record(10.0)
