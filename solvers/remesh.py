@@ -37,7 +37,7 @@ from geometry.transfer import ChartField
 
 log = logging.getLogger(__name__)
 
-__all__ = ["Meridian", "sample_meridian", "place_midedge_nodes", "remesh", "settle", "RemeshingPath", "TRANSFERS"]
+__all__ = ["Meridian", "sample_meridian", "conformal_chart", "place_midedge_nodes", "remesh", "settle", "RemeshingPath", "TRANSFERS"]
 
 #: how :func:`remesh` moves the surface: the old field itself, or the revolved mean meridian (round)
 TRANSFERS = ("field", "profile")
@@ -81,6 +81,27 @@ def _rounded(value: float, digits: int) -> float:
     two processes differs from the serial one at round-off; rounded, the serial and the parallel run mesh
     the same chart unless a value lies within round-off of a rounding boundary (≈ 1e-13/1e-4 per size)."""
     return float(f"{value:.{digits}g}")
+
+
+def conformal_chart(profile, s_ring: float, size, elements_around: int, comm):
+    """The conformal chart of a revolved ``profile`` (:class:`geometry.surfaces.RevolvedProfile`): the
+    annulus 1 ≤ ρ ≤ exp(∫ds/r) with a ring at the chart radius of the collar's arc length ``s_ring``
+    (:func:`geometry.charts.ring_annulus_chart`), meshed for the 3D element size
+
+        h(s) = min(size(s), 2π r(s)/n),    n = ``elements_around``,
+
+    ``size(s)`` (nm) at the profile's arc length s (nm, arrays), so the neck keeps n elements around as it
+    narrows. gmsh's inputs are rounded (:func:`_rounded`). Collective on ``comm``."""
+    n = float(elements_around)
+
+    def size_on_surface(q):
+        q = np.asarray(q, float)
+        return np.minimum(size(q), 2.0 * math.pi * profile.radius(q) / n)
+
+    chart_size = profile.chart_size(size_on_surface)
+    return charts.ring_annulus_chart(1.0, _rounded(profile.outer_chart_radius, 10),
+                                     lambda rho: _rounded(float(chart_size(rho)), 4),
+                                     rings=[_rounded(float(profile.chart_radius(s_ring)), 10)], comm=comm)
 
 
 def _ring_chart_radius(model) -> float:
@@ -148,16 +169,7 @@ def remesh(model, size, elements_around: int, transfer: str = "field", **changes
     t_ring = math.log(_ring_chart_radius(model))
     s_ring = float(np.interp(-t_ring, -meridian.t, meridian.s))          # t decreases along s
     profile = surfaces.RevolvedProfile(meridian.s, meridian.r, meridian.z)
-    n = float(elements_around)
-
-    def size_on_surface(s):
-        s = np.asarray(s, float)
-        return np.minimum(size(np.abs(s - s_ring)), 2.0 * math.pi * profile.radius(s) / n)
-
-    chart_size = profile.chart_size(size_on_surface)
-    chart = charts.ring_annulus_chart(1.0, _rounded(profile.outer_chart_radius, 10),
-                                      lambda rho: _rounded(float(chart_size(rho)), 4),
-                                      rings=[_rounded(float(profile.chart_radius(s_ring)), 10)], comm=model.comm)
+    chart = conformal_chart(profile, s_ring, lambda s: size(np.abs(s - s_ring)), elements_around, model.comm)
 
     def embed(x):
         rho = np.hypot(x[0], x[1])

@@ -5,7 +5,8 @@ falls below ``q=`` or a step fails; the line load against the axisymmetric twin 
         [set:KEY=VALUE ...]
 
 ``stab=R``: the stability check of the state (reduced tangent: the negative pivots beyond the constraint
-rows, the lowest θ and its mode) at every step with a collar radius at most R nm; ``log=1``: the
+rows, the lowest θ and its mode) at every step with a collar radius at most R nm, with ``both=1`` under
+pressure control as well; ``log=1``: the
 solvers' log (Newton, the settle homotopy) from the first remesh on.
 """
 import math, sys, time
@@ -17,6 +18,7 @@ from studies import neck3d
 from solvers import remesh
 from solvers.continuation import ContinuationError, StepRules, natural_parameter
 from bench_ale3d import AxisymTwin
+from report import print_stability
 
 args = dict(a.split("=", 1) for a in sys.argv[1:] if not a.startswith("set:"))
 extra = [a[4:] for a in sys.argv[1:] if a.startswith("set:")]
@@ -37,6 +39,8 @@ model.solve_at(0.0)
 model.reference_ring_radius = model.ring_radius()
 model.set_control("radius")
 print(f"unpinched r={model.ring_radius():.5f} dofs={model.num_dofs} t={time.perf_counter()-t0:.1f}", flush=True)
+
+
 r, dt, remeshed_here = model.ring_radius(), step, False
 while r > rmin + 1e-9:
     try:
@@ -49,11 +53,7 @@ while r > rmin + 1e-9:
                   f"m1={rec['mode1_amplitude']:.1e} t={time.perf_counter()-t0:.1f}", flush=True)
             stab_below = float(args.get("stab", 0))
             if rec["collar_radius_nm"] <= stab_below:
-                ts = time.perf_counter()
-                cols = neck3d.stability_columns(model)
-                print(f"  stability: excess {cols['negative_excess']}, zero {cols['zero_pivots']}, lowest θ "
-                      f"{cols['lowest_eigenvalue_pN_per_nm3']:.4e} pN/nm³, n = {cols['lowest_mode_n']}, normal fraction "
-                      f"{cols['lowest_mode_normal_fraction']:.2f} ({time.perf_counter()-ts:.1f} s)", flush=True)
+                print_stability(model, ("radius", "pressure") if args.get("both") else ("radius",))
             if rec["min_element_quality"] < qmin:
                 break
         else:

@@ -8,7 +8,8 @@ sys.path.insert(0, str(__import__("pathlib").Path(__file__).resolve().parents[2]
 from constrict.config import load_config
 from studies import neck3d
 from solvers.axisym_neck import trace_constriction
-from geometry import surfaces, charts
+from geometry import surfaces
+from solvers import remesh
 from constrict import compat
 from solvers import shell3d
 import dolfinx.fem as fem
@@ -18,14 +19,11 @@ setup = neck3d.axisym_setup(cfg)
 curve = trace_constriction(setup, float(sys.argv[1]), points=40, tol=1e-8)
 st = curve.states[-1]
 s, r, z = st.s, st.r, st.z
-if z[0] > z[-1]: pass
 print("state r_c", st.collar_radius, "s range", s[0], s[-1], "z", z[0], z[-1])
 prof = surfaces.RevolvedProfile(s - s[0], r, z)
 size = neck3d._size_of_distance(cfg)
 s_ring = float(np.interp(50.0, z, s - s[0]))
-n = 48
-hs = lambda q: np.minimum(size(np.abs(q - s_ring)), 2 * math.pi * prof.radius(q) / n)
-ch = charts.ring_annulus_chart(1.0, prof.outer_chart_radius, prof.chart_size(hs), rings=[float(prof.chart_radius(s_ring))], comm=MPI.COMM_SELF)
+ch = remesh.conformal_chart(prof, s_ring, lambda q: size(np.abs(q - s_ring)), 48, MPI.COMM_SELF)
 V = compat.lagrange_space(ch.mesh, 2, (3,))
 X = fem.Function(V); X.interpolate(prof.embedding())
 q = shell3d.cell_qualities(X.x.array.reshape(-1, 3), V)

@@ -6,7 +6,7 @@ there: the 3D discretisation error of a fresh mesh at that radius, with no path 
 ``factor`` scales the quick mesh's sizes (4 nm, 1 nm at the collar) and divides ``around`` (the least
 number of elements around the neck): factor 1, 0.7, 0.5 is a refinement study of the fresh mesh at R.
 Prints the line load against the twin's (err), the Newton iterations of the settle homotopy, dofs, the
-least element quality, the pinch radius and the n = 1 amplitude; ``worst=K`` lists the K worst cells after the solve; ``log=1`` shows the solvers' log; ``stab=1`` adds the stability check; ``scaled=1`` scales the config's sizes by
+least element quality, the pinch radius and the n = 1 amplitude; ``worst=K`` lists the K worst cells after the solve; ``log=1`` shows the solvers' log; ``stab=1`` adds the stability check (``stab=2``: under pressure control too; ``modes=K``: and the K eigenpairs nearest zero); ``scaled=1`` scales the config's sizes by
 min(r/R0, 1) (R0 the unpinched radius): the element sizes of the first chart carried along by the conformal map.
 """
 import math
@@ -18,7 +18,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 from constrict.config import load_config  # noqa: E402
-from geometry import charts, surfaces  # noqa: E402
+from geometry import surfaces  # noqa: E402
 from solvers import remesh  # noqa: E402
 from solvers.axisym_neck import solve_radius, trace_constriction  # noqa: E402
 from studies import neck3d  # noqa: E402
@@ -51,18 +51,15 @@ size = neck3d._size_of_distance(cfg)
 scaled = bool(int(args.get("scaled", 0)))
 
 
-def size_on_surface(q):
-    q = np.asarray(q, float)
+def size_at(q):
     h = size(np.abs(q - s_ring))
     if scaled:                           # the first chart's sizes carried by the conformal factor: h ∝ r
         h = h * np.minimum(profile.radius(q) / cfg.geometry.radius, 1.0)
-    return np.minimum(h, 2.0 * math.pi * profile.radius(q) / around)
+    return h
 
 
-chart_size = profile.chart_size(size_on_surface)
 first = neck3d.build_model(cfg)
-chart = charts.ring_annulus_chart(1.0, profile.outer_chart_radius, chart_size,
-                                  rings=[float(profile.chart_radius(s_ring))], comm=first.comm)
+chart = remesh.conformal_chart(profile, s_ring, size_at, around, first.comm)
 embedding = profile.embedding()
 model = first.rebuilt(chart, embedding, lambda x: profile.height(profile.arclength(np.hypot(x[0], x[1]))))
 del first
@@ -96,12 +93,14 @@ if args.get("worst"):                    # the worst cells after the solve: wher
         print(f"  {q_before[c]:.3f} {q_after[c]:.3f} z={centre[c, 2]:.3f} r={np.hypot(*centre[c, :2]):.3f} "
               f"rho={rho[c]:.4f} ut={u_t[corners[c]].max():.3f} un={np.abs(u_n[corners[c]]).max():.4f}")
     print(f"all nodes: max |u_t| {u_t.max():.3f} nm, max |u_n| {np.abs(u_n).max():.4f} nm", flush=True)
-if args.get("stab"):
-    ts = time.perf_counter()
-    cols = neck3d.stability_columns(model)
-    print(f"stability: excess {cols['negative_excess']}, zero {cols['zero_pivots']}, lowest θ "
-          f"{cols['lowest_eigenvalue_pN_per_nm3']:.4e} pN/nm³, n = {cols['lowest_mode_n']}, normal fraction "
-          f"{cols['lowest_mode_normal_fraction']:.2f} ({time.perf_counter() - ts:.1f} s)", flush=True)
+if args.get("stab"):                     # stab=1: radius control; stab=2: and pressure control
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from report import print_modes, print_stability  # noqa: E402
+    print_stability(model, ("radius", "pressure")[:int(args["stab"])])
+    if args.get("modes"):
+        model.set_control("pressure")
+        model.stability()
+        print_modes(model, int(args["modes"]))
 if args.get("quad"):                     # the collar band's integral ∫φ(z − z_c) dA at several quadrature degrees
     import ufl
     from constrict import compat
