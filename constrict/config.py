@@ -660,10 +660,11 @@ class Neck3dFemSection:
     midedge_stiffness: float = param(100.0, type=float, units="pN/nm", ge=0.0, le=1e5,
                                      doc='"ale": k_e holding each P2 mid-edge node at its edge chord\'s midpoint '
                                          '(tangentially; 0: off, the harmonic mesh equation alone)')
-    mesh_equation: str = param("harmonic", type=str, choices=("harmonic", "stretched", "winslow"),
-                               doc='"ale": the mesh energy: "harmonic" (Dirichlet energy of the chart map) or '
+    mesh_equation: str = param("harmonic", type=str, choices=("harmonic", "stretched", "winslow", "normal"),
+                               doc='"ale": the mesh energy: "harmonic" (Dirichlet energy of the chart map), '
                                    '"stretched" (the chart stretched along the wide tube, so a narrowing neck '
-                                   'keeps isotropic elements; solvers/ale3d.py mesh_energy_density)')
+                                   'keeps isotropic elements), "winslow" (of the inverse map) or "normal" (the '
+                                   'nodes move along the normal only); solvers/ale3d.py mesh_energy_density')
     slaved_midedges: bool = param(False, type=bool,
                                   doc='"ale": the vertices solve the mesh energy\'s stationarity with the mid-edge '
                                       'nodes following their chords (chain rule: solvers/ale3d.py SlavedMeshEquation)')
@@ -682,6 +683,11 @@ class Neck3dFemSection:
                                              'without it a fresh mesh of a neck narrower than 8 nm slides along the '
                                              'surface as it is solved: benchmarks/ale3d.md, "Collar quadrature, and '
                                              'the fresh meshes of a narrow neck")')
+    remesh_mesh_equation: str = param("normal", type=str, choices=("harmonic", "stretched", "winslow", "normal"),
+                                      doc='"ale": the mesh equation of remeshed meshes (as mesh_equation; "normal": '
+                                          'their nodes move along the normal only, so a fresh conformal mesh keeps '
+                                          'its shape as it is solved: benchmarks/ale3d.md, "Remeshed meshes that '
+                                          'move along the normal")')
     remesh_transfer: str = param("field", type=str, choices=("field", "profile"),
                                  doc='"ale": how a remesh moves the surface: "field" (the discrete surface itself, '
                                      'any shape) or "profile" (its mean meridian revolved: exactly round)')

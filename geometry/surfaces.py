@@ -115,6 +115,13 @@ class RevolvedProfile:
         t = self._fine_t[-1] - np.log(np.asarray(rho, float))
         return np.interp(t, self._fine_t, self._fine_s)
 
+    def arclength_at_height(self, z):
+        """s at height z, for a meridian whose height increases along s (a tube's)."""
+        heights = self._z(self._fine_s)
+        if np.any(np.diff(heights) <= 0.0):
+            raise ValueError("arclength_at_height needs a meridian whose height increases along s")
+        return np.interp(z, heights, self._fine_s)
+
     def chart_radius(self, s):
         """ρ(s)."""
         return np.exp(self._fine_t[-1] - np.interp(s, self._fine_s, self._fine_t))

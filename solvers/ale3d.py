@@ -120,13 +120,14 @@ __all__ = ["SpatialCollar", "MidEdgeRule", "RingRule", "AleShellModel", "SlavedM
 #: the tangents of :meth:`AleShellModel.stability` (module docstring, "Stability")
 STABILITY_TANGENTS = ("reduced", "penalty")
 #: the mesh energies of :func:`mesh_energy_density`
-MESH_EQUATIONS = ("harmonic", "stretched", "winslow")
+MESH_EQUATIONS = ("harmonic", "stretched", "winslow", "normal")
 
 #: basix's P2 triangle: dofs 3, 4, 5 sit on the edges (1, 2), (0, 2), (0, 1) of the vertex dofs 0, 1, 2
 _P2_EDGE_VERTICES = ((1, 2), (0, 2), (0, 1))
 
 
-def mesh_energy_density(kind: str, x, xi, stretch=None, length: float = 20.0):
+def mesh_energy_density(kind: str, x, xi, stretch=None, length: float = 20.0, displacement=None,
+                        reference_density=None, cell_size=None):
     """The mesh energy per chart area and unit stiffness k (nm²); the chart ξ a planar annulus about 0.
 
     "harmonic": ½|∇_ξX|², the Dirichlet energy of the map chart → surface (conformally invariant in ξ;
@@ -151,6 +152,17 @@ def mesh_energy_density(kind: str, x, xi, stretch=None, length: float = 20.0):
     revolution its minimiser is t ∝ ∫dm/r (Beltrami identity of ∫(m′/r + r/m′) dt): the same
     aspect m′/r everywhere. ℓ (``length``, nm) makes its shear stiffness on a cylinder of radius ℓ
     that of "harmonic" with the same k.
+
+    "normal": ½(π/h)²|u|² J₀, u = ``displacement``, J₀ = dA₀/dξ (``reference_density``), h the reference
+    cell size (``cell_size``): tested across N̂ its stationarity is ∫ (π/h)² u·(v − (v·N̂)N̂) dA₀ = 0, no
+    tangential motion of the vertices (integrated at the vertices: :class:`AleShellModel`), the mid-edge nodes on
+    their chords (:class:`MidEdgeRule`): the nodes move along N̂ only, the mesh stays the
+    reference's (a fresh conformal chart of the current surface, :mod:`solvers.remesh`) as seen along the
+    normal. No soft mode: the mesh rows are a mass matrix, weighted to the stiffness k(π/h)² that
+    "harmonic" has at the element scale (with ℓ₁ = 1 nm instead of h the rows at the 1 nm collar cells were
+    6× softer than that, and the tangential leak of the physics rows, indefinite, made Newton diverge). A neck narrowing by a factor f shrinks its elements by f around
+    and not along the meridian, so it needs remeshing (the quality trigger) where "harmonic" spreads the
+    change along the tube.
     """
     grad = ufl.grad(x)
     if kind == "harmonic":
@@ -163,6 +175,8 @@ def mesh_energy_density(kind: str, x, xi, stretch=None, length: float = 20.0):
     if kind == "winslow":
         J = ufl.sqrt(ufl.det(grad.T * grad))
         return 0.5 * length ** 2 * ufl.inner(grad, grad) / ((xi[0] ** 2 + xi[1] ** 2) * J)
+    if kind == "normal":
+        return 0.5 * (math.pi / cell_size) ** 2 * ufl.dot(displacement, displacement) * reference_density
     raise ValueError(f"unknown mesh equation {kind!r}; one of {MESH_EQUATIONS}")
 
 
@@ -501,8 +515,13 @@ class AleShellModel(ShellModel):
         # the mesh equation across N̂: the stationarity of the mesh energy (compiled apart from the physics:
         # NewtonSolver's ``extra``, or the nodal SlavedMeshEquation)
         mesh_energy = mesh_energy_density(self._mesh_equation, x, ufl.SpatialCoordinate(mesh),
-                                          self._build_stretch(x, kin, dx), self._mesh_length)
-        mesh_eq = ufl.replace(ufl.derivative(self.mesh_stiffness * mesh_energy * dx, self.w, v), {v: v - v_n})
+                                          self._build_stretch(x, kin, dx), self._mesh_length,
+                                          displacement=u, reference_density=ref.area_density, cell_size=h_cell)
+        # "normal" is a nodal condition: integrated at the vertices only (the P2 mass matrix, with the mid-edge
+        # nodes on their chords, acts on the vertices as a graph Laplacian, zero row sums: a soft mode again)
+        dx_mesh = (ufl.Measure("dx", domain=mesh, metadata={"quadrature_rule": "vertex", "quadrature_degree": 1})
+                   if self._mesh_equation == "normal" else dx)
+        mesh_eq = ufl.replace(ufl.derivative(self.mesh_stiffness * mesh_energy * dx_mesh, self.w, v), {v: v - v_n})
         unit = const(1.0)
         self.energy = energy
         self._kinematics = kin

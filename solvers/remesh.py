@@ -37,7 +37,8 @@ from geometry.transfer import ChartField
 
 log = logging.getLogger(__name__)
 
-__all__ = ["Meridian", "sample_meridian", "conformal_chart", "place_midedge_nodes", "remesh", "settle", "RemeshingPath", "TRANSFERS"]
+__all__ = ["Meridian", "sample_meridian", "conformal_chart", "state_profile", "model_on_profile", "place_midedge_nodes",
+           "remesh", "settle", "RemeshingPath", "TRANSFERS"]
 
 #: how :func:`remesh` moves the surface: the old field itself, or the revolved mean meridian (round)
 TRANSFERS = ("field", "profile")
@@ -102,6 +103,32 @@ def conformal_chart(profile, s_ring: float, size, elements_around: int, comm):
     return charts.ring_annulus_chart(1.0, _rounded(profile.outer_chart_radius, 10),
                                      lambda rho: _rounded(float(chart_size(rho)), 4),
                                      rings=[_rounded(float(profile.chart_radius(s_ring)), 10)], comm=comm)
+
+
+def state_profile(state) -> surfaces.RevolvedProfile:
+    """The meridian of an axisymmetric state (:mod:`solvers.axisym_neck`: arrays s, r, z) as a
+    :class:`geometry.surfaces.RevolvedProfile` with s = 0 at its lower end (z increasing along s, as the
+    tube's first chart has it: the chart's outer edge at z = 0)."""
+    s, r, z = state.s - state.s[0], state.r, state.z
+    if z[-1] < z[0]:
+        s, r, z = s[-1] - s[::-1], r[::-1], z[::-1]
+    return surfaces.RevolvedProfile(s, r, z)
+
+
+def model_on_profile(model, profile, s_ring: float, size, elements_around: int, embedding=None, **changes):
+    """``model`` (:class:`solvers.ale3d.AleShellModel`) rebuilt on the :func:`conformal_chart` of ``profile``
+    (``size(s)``, ``elements_around`` as there; the collar ring at arc length ``s_ring``), its reference X0
+    ``embedding`` (default: the profile revolved), the mid-edge nodes placed (:func:`place_midedge_nodes`);
+    ``changes`` as :meth:`solvers.ale3d.AleShellModel.rebuilt`. Unloaded and unsolved; collective."""
+    chart = conformal_chart(profile, s_ring, size, elements_around, model.comm)
+    embedding = profile.embedding() if embedding is None else embedding
+
+    def height(x):
+        return profile.height(profile.arclength(np.hypot(x[0], x[1])))
+
+    new = model.rebuilt(chart, embedding, height, **changes)
+    place_midedge_nodes(new, embedding)
+    return new
 
 
 def _ring_chart_radius(model) -> float:
@@ -169,7 +196,6 @@ def remesh(model, size, elements_around: int, transfer: str = "field", **changes
     t_ring = math.log(_ring_chart_radius(model))
     s_ring = float(np.interp(-t_ring, -meridian.t, meridian.s))          # t decreases along s
     profile = surfaces.RevolvedProfile(meridian.s, meridian.r, meridian.z)
-    chart = conformal_chart(profile, s_ring, lambda s: size(np.abs(s - s_ring)), elements_around, model.comm)
 
     def embed(x):
         rho = np.hypot(x[0], x[1])
@@ -178,12 +204,8 @@ def remesh(model, size, elements_around: int, transfer: str = "field", **changes
         scale = rho_old / rho
         return field(np.stack([x[0] * scale, x[1] * scale], axis=1)).T
 
-    def height(x):
-        return profile.height(profile.arclength(np.hypot(x[0], x[1])))
-
-    embedding = embed if transfer == "field" else profile.embedding()
-    new = model.rebuilt(chart, embedding, height, **changes)
-    place_midedge_nodes(new, embedding)
+    new = model_on_profile(model, profile, s_ring, lambda s: size(np.abs(s - s_ring)), elements_around,
+                           embed if transfer == "field" else None, **changes)
     new.set_control(model.control)
     new.collar.update(float(model.collar.pressure.value))
     new.target_radius = model.target_radius

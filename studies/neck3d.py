@@ -254,7 +254,8 @@ def run(cfg, run) -> dict:
                                            reference)
 
         path = RemeshingPath(model, lambda current: remesh(current, size, f.neck_elements_around, f.remesh_transfer,
-                                                           slaved_midedges=f.remesh_slaved_midedges)[0],
+                                                           slaved_midedges=f.remesh_slaved_midedges,
+                                                           mesh_equation=f.remesh_mesh_equation)[0],
                              needs_remesh, on_remesh)
         steps = path.steps(start_value, stop_value, rules)
     error = None

@@ -209,7 +209,8 @@ def test_remeshed_tube_keeps_its_state_and_its_twin(ale_tube):
     drive_to(model, start, 17.0, 1.0)
     before = model.collar.line_load
     new, _ = remesh.remesh(model, neck3d._size_of_distance(cfg), cfg.fem.neck_elements_around,
-                           slaved_midedges=cfg.fem.remesh_slaved_midedges)
+                           slaved_midedges=cfg.fem.remesh_slaved_midedges,
+                           mesh_equation=cfg.fem.remesh_mesh_equation)
     result = new.solve_at(17.0)
     assert result.converged and result.iterations <= 6, (result.reason_name, result.iterations)
     assert new.ring_radius() == pytest.approx(17.0, abs=1e-6)
@@ -251,3 +252,46 @@ def test_ale_two_processes_give_the_serial_curve(run_constrict, tmp_path, option
     rows = serial_and_parallel(run_constrict, ALE_QUICK + options, tmp_path)
     assert_same_series(rows[1], rows[2])
     assert float(rows[2][-1]["collar_radius_nm"]) == pytest.approx(18.0, abs=1e-6)   # the last target
+
+
+def test_fresh_mesh_of_a_narrow_neck_moves_along_the_normal(ale_tube):
+    """A fresh conformal mesh of the axisymmetric twin's own shape at a collar radius of 4 nm
+    (solvers/remesh.py ``model_on_profile``), with the remeshed meshes' mesh equation "normal" (the nodes
+    move along N̂ only), solved there by the settle homotopy: Newton converges in at most 12 iterations
+    (measured 8), the line load is within 1 % of the twin's (measured −0.40 %), the nodes move at most
+    0.1 nm across the normal (measured 0.023 nm) and the least element quality stays above 0.7 (measured
+    0.758 before and after). With "harmonic" (slaved) the same mesh slid 1–2 nm along the surface and
+    lost its quality (0.43 at 4.5 nm), or did not converge (benchmarks/ale3d.md)."""
+    import numpy as np
+
+    from solvers import remesh
+    from solvers.axisym_neck import solve_radius, trace_constriction
+    from studies import neck3d
+
+    cfg, model, start = ale_tube
+    radius = 4.0
+    setup = neck3d.axisym_setup(cfg)
+    curve = trace_constriction(setup, 0.98 * radius, points=80, tol=1e-8)
+    radii = np.array([s.collar_radius for s in curve.states])
+    state = solve_radius(setup, radius, guess=curve.states[int(np.argmin(np.abs(radii - radius)))], tol=1e-8)
+    profile = remesh.state_profile(state)
+    s_ring = float(profile.arclength_at_height(cfg.collar.position))
+    size = neck3d._size_of_distance(cfg)
+    new = remesh.model_on_profile(model, profile, s_ring, lambda s: size(np.abs(s - s_ring)),
+                                  cfg.fem.neck_elements_around, mesh_equation=cfg.fem.remesh_mesh_equation)
+    assert cfg.fem.remesh_mesh_equation == "normal"
+    new.set_control("radius")
+    new.collar.update(state.pressure)
+    new.target_radius = radius
+    result = remesh.settle(new, radius)
+    rec = new.record(neck3d.NECK_WINDOW)
+    u, n_hat = new.w.x.array.reshape(-1, 3), new.N.x.array.reshape(-1, 3)
+    across = np.linalg.norm(u - np.einsum("ij,ij->i", u, n_hat)[:, None] * n_hat, axis=1)
+    print(f"fresh mesh at {radius} nm: {result.iterations} iterations, line load {rec['line_load_pN_per_nm']:.6f} "
+          f"(twin {state.line_load:.6f}), quality {rec['min_element_quality']:.3f}, max motion across N̂ "
+          f"{across.max():.4f} nm")
+    assert result.converged and result.iterations <= 12, (result.reason_name, result.iterations)
+    assert rec["collar_radius_nm"] == pytest.approx(radius, abs=1e-6)
+    assert rec["line_load_pN_per_nm"] == pytest.approx(state.line_load, rel=1e-2)
+    assert across.max() < 0.1
+    assert rec["min_element_quality"] > 0.7

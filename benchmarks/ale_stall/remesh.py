@@ -64,7 +64,8 @@ while r > rmin + 1e-9:
             break
     t1 = time.perf_counter()
     model, mer = remesh.remesh(model, size, around, args.get("transfer", "field"),
-                               slaved_midedges=f.remesh_slaved_midedges)
+                               slaved_midedges=f.remesh_slaved_midedges,
+                               mesh_equation=f.remesh_mesh_equation)
     print(f"  fresh mesh before the solve: q={model.element_quality()['min_element_quality']:.3f}", flush=True)
     if "log" in args:
         import logging

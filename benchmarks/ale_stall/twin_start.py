@@ -18,7 +18,6 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 from constrict.config import load_config  # noqa: E402
-from geometry import surfaces  # noqa: E402
 from solvers import remesh  # noqa: E402
 from solvers.axisym_neck import solve_radius, trace_constriction  # noqa: E402
 from studies import neck3d  # noqa: E402
@@ -40,11 +39,8 @@ curve = trace_constriction(setup, 0.98 * radius, points=80, tol=1e-8)
 radii = np.array([s.collar_radius for s in curve.states])
 state = solve_radius(setup, radius, guess=curve.states[int(np.argmin(np.abs(radii - radius)))], tol=1e-8)
 unpinched = curve.states[0]
-s, r, z = state.s - state.s[0], state.r, state.z
-if z[-1] < z[0]:                         # s = 0 is the chart's outer edge, at z = 0 as on the first chart
-    s, r, z = s[-1] - s[::-1], r[::-1], z[::-1]
-profile = surfaces.RevolvedProfile(s, r, z)
-s_ring = float(np.interp(cfg.collar.position, z, s))
+profile = remesh.state_profile(state)
+s_ring = float(profile.arclength_at_height(cfg.collar.position))
 size = neck3d._size_of_distance(cfg)
 
 
@@ -59,11 +55,8 @@ def size_at(q):
 
 
 first = neck3d.build_model(cfg)
-chart = remesh.conformal_chart(profile, s_ring, size_at, around, first.comm)
-embedding = profile.embedding()
-model = first.rebuilt(chart, embedding, lambda x: profile.height(profile.arclength(np.hypot(x[0], x[1]))))
+model = remesh.model_on_profile(first, profile, s_ring, size_at, around)
 del first
-remesh.place_midedge_nodes(model, embedding)
 model.set_control("radius")
 model.collar.update(state.pressure)
 model.target_radius = radius
@@ -93,7 +86,7 @@ if args.get("worst"):                    # the worst cells after the solve: wher
         print(f"  {q_before[c]:.3f} {q_after[c]:.3f} z={centre[c, 2]:.3f} r={np.hypot(*centre[c, :2]):.3f} "
               f"rho={rho[c]:.4f} ut={u_t[corners[c]].max():.3f} un={np.abs(u_n[corners[c]]).max():.4f}")
     print(f"all nodes: max |u_t| {u_t.max():.3f} nm, max |u_n| {np.abs(u_n).max():.4f} nm", flush=True)
-if args.get("stab"):                     # stab=1: radius control; stab=2: and pressure control
+if args.get("stab") and result.converged:  # stab=1: radius control; stab=2: and pressure control
     sys.path.insert(0, str(Path(__file__).resolve().parent))
     from report import print_modes, print_stability  # noqa: E402
     print_stability(model, ("radius", "pressure")[:int(args["stab"])])
