@@ -193,10 +193,11 @@ def test_remeshed_tube_keeps_its_state_and_its_twin(ale_tube):
     """Remeshing at a collar radius of 17 nm (solvers/remesh.py: a conformal chart of the current surface,
     the state moved onto it, the mid-edge nodes placed at their chords) and solving again at the same
     radius: Newton converges in at most 6 iterations, the ring is at the target, the line load moves
-    by less than 0.5 % and stays within 0.5 % of the axisymmetric twin (at 12.5 nm, measured:
-    −0.236 % before, +0.007 % after), the neck stays round (n = 1..6 < 1e-3), the new chart's modulus
+    by less than 0.5 % and stays within 0.5 % of the axisymmetric twin (measured, remeshed meshes with
+    the mesh equation "normal": 0.235349 before, 0.235388 after against the twin's 0.235762, −0.175 % and
+    −0.158 %; with "harmonic", slaved, +0.239 % after), the neck stays round (n = 1..6 < 1e-3), the new chart's modulus
     ln ρ_out is the surface's (1/2π)∫dA/r² within 0.5 %, and the new elements' least quality is above
-    0.65 (measured 0.718; the old mesh's 0.742 here: a remesh pays off below 0.6, where the run makes
+    0.65 (measured 0.693; the old mesh's 0.742 here: a remesh pays off below 0.6, where the run makes
     it, e.g. 0.594 → 0.709 at 12.5 nm)."""
     import math
 
