@@ -153,16 +153,16 @@ def mesh_energy_density(kind: str, x, xi, stretch=None, length: float = 20.0, di
     aspect m′/r everywhere. ℓ (``length``, nm) makes its shear stiffness on a cylinder of radius ℓ
     that of "harmonic" with the same k.
 
-    "normal": ½(π/h)²|u|² J₀, u = ``displacement``, J₀ = dA₀/dξ (``reference_density``), h the reference
-    cell size (``cell_size``): tested across N̂ its stationarity is ∫ (π/h)² u·(v − (v·N̂)N̂) dA₀ = 0, no
-    tangential motion of the vertices (integrated at the vertices: :class:`AleShellModel`), the mid-edge nodes on
-    their chords (:class:`MidEdgeRule`): the nodes move along N̂ only, the mesh stays the
-    reference's (a fresh conformal chart of the current surface, :mod:`solvers.remesh`) as seen along the
-    normal. No soft mode: the mesh rows are a mass matrix, weighted to the stiffness k(π/h)² that
-    "harmonic" has at the element scale (with ℓ₁ = 1 nm instead of h the rows at the 1 nm collar cells were
-    6× softer than that, and the tangential leak of the physics rows, indefinite, made Newton diverge). A neck narrowing by a factor f shrinks its elements by f around
-    and not along the meridian, so it needs remeshing (the quality trigger) where "harmonic" spreads the
-    change along the tube.
+    "normal": ½(π/h)²|u|² J₀, u = ``displacement``, J₀ = dA₀/dξ (``reference_density``), h the
+    reference cell size (``cell_size``): tested across N̂ its stationarity is ∫(π/h)² u·(v − (v·N̂)N̂) dA₀
+    = 0, integrated at the vertices only (:class:`AleShellModel`): no tangential motion of the vertices;
+    the mid-edge nodes stay on their chords (:class:`MidEdgeRule`). So the nodes move along N̂ only and
+    the mesh stays the reference's (a fresh conformal chart of the current surface, :mod:`solvers.remesh`)
+    as seen along the normal. No soft mode: the rows are a lumped mass, weighted to the stiffness k(π/h)²
+    that "harmonic" has at the element scale (with 1/(1 nm)² instead of (π/h)² the rows at the 1 nm
+    collar cells were 6× softer than that, and the physics rows' indefinite tangential leak made Newton
+    diverge). A neck narrowing by a factor f shrinks its elements by f around and not along the meridian,
+    so it needs remeshing (the quality trigger), where "harmonic" spreads the change along the tube.
     """
     grad = ufl.grad(x)
     if kind == "harmonic":
