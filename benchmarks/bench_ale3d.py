@@ -27,27 +27,11 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
-
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from constrict.config import load_config  # noqa: E402
-from solvers.axisym_neck import solve_radius, trace_constriction  # noqa: E402
 from solvers.continuation import ContinuationError, StepRules, natural_parameter  # noqa: E402
 from studies import neck3d  # noqa: E402
-
-
-class AxisymTwin:
-    """The axisymmetric line load at any collar radius: solve_radius from the nearest point of a traced curve."""
-
-    def __init__(self, cfg, radius_min: float):
-        self.setup = neck3d.axisym_setup(cfg)
-        self.curve = trace_constriction(self.setup, radius_min, points=80, tol=1e-8)
-        self.radii = np.array([s.collar_radius for s in self.curve.states])
-
-    def line_load(self, radius: float) -> float:
-        guess = self.curve.states[int(np.argmin(np.abs(self.radii - radius)))]
-        return solve_radius(self.setup, radius, guess=guess, tol=1e-8).line_load
 
 
 def run_mesh(size: float, collar_size: float, radii, step: float, overrides, stiffness=None,
@@ -56,7 +40,7 @@ def run_mesh(size: float, collar_size: float, radii, step: float, overrides, sti
     cfg = load_config("neck3d_tube_quick", [f"fem.mesh_size={size}", f"fem.collar_mesh_size={collar_size}",
                                             'fem.formulation="ale"', 'collar.direction="normal"',
                                             "control.stability=false", *overrides, *extra])
-    twin = AxisymTwin(cfg, 0.98 * min(radii))
+    twin = neck3d.AxisymTwin.traced(cfg, 0.98 * min(radii))
     start = time.perf_counter()
     model = neck3d.build_model(cfg)
     built = time.perf_counter() - start

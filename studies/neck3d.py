@@ -114,8 +114,8 @@ def axisym_setup(cfg):
                      kappa_gauss=m.kappa_gauss)
 
 
-def _trace_axisym(cfg, run) -> tuple[list, str]:
-    """(rows, stop reason) of the axisymmetric curve; a curve that stops early keeps its points."""
+def _trace_axisym(cfg, run) -> tuple[list, str, list]:
+    """(rows, stop reason, states) of the axisymmetric curve; a curve that stops early keeps its points."""
     from solvers.axisym_neck import NeckSolveError, trace_constriction
 
     k = cfg.control
@@ -125,7 +125,7 @@ def _trace_axisym(cfg, run) -> tuple[list, str]:
         curve = trace_constriction(axisym_setup(cfg), radius_min, points=60, tol=k.axisym_tol)
     except NeckSolveError as exc:
         run.log.warning("axisymmetric curve: %s", exc)
-        return [], str(exc)
+        return [], str(exc), []
     r0 = curve.reference.collar_radius
     rows = [{"point": i, "collar_radius_nm": s.collar_radius, "constriction_nm": r0 - s.neck_radius,
              "pinch_radius_nm": s.neck_radius, "line_load_pN_per_nm": s.line_load,
@@ -134,7 +134,7 @@ def _trace_axisym(cfg, run) -> tuple[list, str]:
             for i, s in enumerate(curve.states)]
     run.log.info("axisymmetric curve: %d points in %.1f s, to collar radius %.3f nm", len(rows),
                  time.perf_counter() - start, rows[-1]["collar_radius_nm"])
-    return rows, curve.stop
+    return rows, curve.stop, list(curve.states)
 
 
 def stability_columns(model) -> dict:
@@ -152,17 +152,40 @@ def stability_columns(model) -> dict:
             "lowest_mode_normal_fraction": shape["normal_fraction"], "lowest_mode_residual": mode.residual}
 
 
-def _axisym_load_at(rows, radius: float) -> float:
-    """The axisymmetric line load at collar radius ``radius`` (linear in the curve's points), or nan."""
-    import numpy as np
+class AxisymTwin:
+    """The axisymmetric line load at any collar radius: :func:`solvers.axisym_neck.solve_radius` there, from
+    the nearest state of a traced curve (``states``). Not an interpolation of the curve: its points are
+    spaced by arc length of the (radius, load) curve, 3.6 nm apart in radius near the unpinched state, where
+    a linear interpolation missed the line load by +19 % (at 19.5 nm, the ALE twin traced to 2 nm)."""
 
-    if len(rows) < 2:
-        return math.nan
-    r = np.array([row["collar_radius_nm"] for row in rows])
-    load = np.array([row["line_load_pN_per_nm"] for row in rows])
-    if not (r.min() <= radius <= r.max()) or np.any(np.diff(r) >= 0):
-        return math.nan
-    return float(np.interp(radius, r[::-1], load[::-1]))
+    def __init__(self, setup, states, tol: float = 1e-8):
+        import numpy as np
+
+        self.setup, self.states, self.tol = setup, list(states), tol
+        self.radii = np.array([s.collar_radius for s in self.states])
+
+    @classmethod
+    def traced(cls, cfg, radius_min: float, points: int = 80, tol: float = 1e-8) -> "AxisymTwin":
+        """The twin of ``cfg``'s 3D problem (:func:`axisym_setup`), its curve traced to ``radius_min`` (nm)."""
+        from solvers.axisym_neck import trace_constriction
+
+        setup = axisym_setup(cfg)
+        return cls(setup, trace_constriction(setup, radius_min, points=points, tol=tol).states, tol)
+
+    def line_load(self, radius: float) -> float:
+        """The line load (pN/nm) at collar radius ``radius`` (nm); nan outside the traced radii or where the
+        solve fails."""
+        import numpy as np
+
+        from solvers.axisym_neck import NeckSolveError, solve_radius
+
+        if not len(self.states) or not (self.radii.min() <= radius <= self.radii.max()):
+            return math.nan
+        guess = self.states[int(np.argmin(np.abs(self.radii - radius)))]
+        try:
+            return solve_radius(self.setup, radius, guess=guess, tol=self.tol).line_load
+        except NeckSolveError:
+            return math.nan
 
 
 def run(cfg, run) -> dict:
@@ -173,7 +196,9 @@ def run(cfg, run) -> dict:
     m, k = cfg.membrane, cfg.control
     run.log.info("3D neck (%s): κ = %g pN·nm, σ = %g pN/nm, collar %g nm %s, %s control",
                  cfg.study.case, m.kappa, m.sigma, cfg.collar.height, cfg.collar.direction, k.mode)
-    axisym_rows, axisym_stop = (_trace_axisym(cfg, run) if cfg.study.compare_axisym else ([], "not run"))
+    axisym_rows, axisym_stop, axisym_states = (_trace_axisym(cfg, run) if cfg.study.compare_axisym
+                                               else ([], "not run", []))
+    twin = AxisymTwin(axisym_setup(cfg), axisym_states, k.axisym_tol)
     if run.is_root and axisym_rows:
         series = run.series("axisym")
         for row in axisym_rows:
@@ -202,7 +227,7 @@ def run(cfg, run) -> dict:
     def record(step: int, load: float, iterations: int, step_size: float) -> dict:
         rec = model.record(NECK_WINDOW)
         rec.update(mesh_index=len(path.remeshes) if path is not None else 0, dofs=model.num_dofs)
-        axi = _axisym_load_at(axisym_rows, rec["collar_radius_nm"])
+        axi = twin.line_load(rec["collar_radius_nm"])
         rec.update(step=step, newton_iterations=iterations, relax_iterations=model.relax_iterations,
                    relax_change=model.relax_change, shear_force_norm_pN=model.shear_force_norm(),
                    step_size=step_size, control_value=load, axisym_line_load_pN_per_nm=axi,

@@ -32,6 +32,27 @@ def test_fourier_amplitudes_of_a_known_ring():
         assert amp[n] < 1e-5
 
 
+def test_axisym_twin_solves_at_the_radius_asked():
+    """The series' axisymmetric comparison (studies/neck3d.py ``AxisymTwin``) is the shape equation solved
+    at the 3D collar radius, not the traced curve interpolated: at 19.5 nm it agrees with a solve from the
+    unpinched state to 1e-6 (its tolerance), where the curve's neighbouring points (20 and 16.4 nm on the ALE twin traced to
+    2 nm: spaced by the arc length of the (radius, load) curve, whose load grows to 24 pN/nm) interpolated
+    linearly miss it by more than 10 % (measured +19 %); outside the traced radii it is nan."""
+    from solvers.axisym_neck import solve_radius
+    from studies import neck3d
+
+    cfg = load_config("neck3d_tube_quick", ['fem.formulation="ale"', 'collar.direction="normal"'])
+    twin = neck3d.AxisymTwin.traced(cfg, 2.0, points=60, tol=1e-6)   # as a run to 2 nm traces it
+    exact = solve_radius(twin.setup, 19.5, guess=twin.states[0], tol=1e-8).line_load
+    assert twin.line_load(19.5) == pytest.approx(exact, rel=1e-6)      # the twin solves at tol 1e-6
+    i = int(np.flatnonzero(twin.radii >= 19.5)[-1])            # the curve's points about 19.5 nm: i, i + 1
+    linear = np.interp(19.5, twin.radii[[i + 1, i]], [twin.states[i + 1].line_load, twin.states[i].line_load])
+    print(f"19.5 nm: solved {exact:.6f}, interpolated between {twin.radii[i]:.2f} and {twin.radii[i + 1]:.2f} nm "
+          f"{linear:.6f} pN/nm")
+    assert abs(linear / exact - 1.0) > 0.1
+    assert math.isnan(twin.line_load(1.0))
+
+
 def test_revolved_profile_chart_is_conformal_and_invertible():
     """On the cylinder ρ = exp((L − s)/R): the chart radius and its inverse, and X0 on the surface."""
     R, L = 20.0, 100.0

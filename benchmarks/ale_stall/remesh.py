@@ -17,7 +17,6 @@ from constrict.config import load_config
 from studies import neck3d
 from solvers import remesh
 from solvers.continuation import ContinuationError, StepRules, natural_parameter
-from bench_ale3d import AxisymTwin
 from report import print_stability
 
 args = dict(a.split("=", 1) for a in sys.argv[1:] if not a.startswith("set:"))
@@ -32,7 +31,7 @@ def size(d):
     import numpy as np
     return np.minimum(f.mesh_size, f.collar_mesh_size + f.size_growth * np.maximum(d - f.collar_refine_width, 0.0))
 
-twin = AxisymTwin(cfg, max(0.98 * rmin, 1.0))
+twin = neck3d.AxisymTwin.traced(cfg, max(0.98 * rmin, 1.0))
 t0 = time.perf_counter()
 model = neck3d.build_model(cfg)
 model.solve_at(0.0)
