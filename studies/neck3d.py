@@ -156,7 +156,8 @@ class AxisymTwin:
     """The axisymmetric line load at any collar radius: :func:`solvers.axisym_neck.solve_radius` there, from
     the nearest state of a traced curve (``states``). Not an interpolation of the curve: its points are
     spaced by arc length of the (radius, load) curve, 3.6 nm apart in radius near the unpinched state, where
-    a linear interpolation missed the line load by +19 % (at 19.5 nm, the ALE twin traced to 2 nm)."""
+    a linear interpolation missed the line load by +19 % (at 19.5 nm, the ALE twin traced to 2 nm). On a
+    curve that turns in radius (a fold) the nearest state chooses the branch the solve lands on."""
 
     def __init__(self, setup, states, tol: float = 1e-8):
         import numpy as np
