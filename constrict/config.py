@@ -394,6 +394,8 @@ class TubePullingConfig:
 # The neck-constriction schema (axisymmetric collar constriction, issue #3)
 # ---------------------------------------------------------------------------
 NECK_CASES = ("cap", "tube", "base", "tubule_cap", "tubule_tube", "tubule_base")
+#: the ALE mesh equations (solvers/ale3d.py MESH_EQUATIONS, mesh_energy_density)
+ALE_MESH_EQUATIONS = ("harmonic", "stretched", "winslow", "normal")
 
 
 @dataclass(frozen=True)
@@ -660,7 +662,7 @@ class Neck3dFemSection:
     midedge_stiffness: float = param(100.0, type=float, units="pN/nm", ge=0.0, le=1e5,
                                      doc='"ale": k_e holding each P2 mid-edge node at its edge chord\'s midpoint '
                                          '(tangentially; 0: off, the harmonic mesh equation alone)')
-    mesh_equation: str = param("harmonic", type=str, choices=("harmonic", "stretched", "winslow", "normal"),
+    mesh_equation: str = param("harmonic", type=str, choices=ALE_MESH_EQUATIONS,
                                doc='"ale": the mesh energy: "harmonic" (Dirichlet energy of the chart map), '
                                    '"stretched" (the chart stretched along the wide tube, so a narrowing neck '
                                    'keeps isotropic elements), "winslow" (of the inverse map) or "normal" (the '
@@ -680,10 +682,11 @@ class Neck3dFemSection:
                                           'element size is at most 2π r / n where the radius r is small)')
     remesh_slaved_midedges: bool = param(True, type=bool,
                                          doc='"ale": remeshed meshes slave their mid-edge nodes (as slaved_midedges; '
-                                             'without it a fresh mesh of a neck narrower than 8 nm slides along the '
-                                             'surface as it is solved: benchmarks/ale3d.md, "Collar quadrature, and '
-                                             'the fresh meshes of a narrow neck")')
-    remesh_mesh_equation: str = param("normal", type=str, choices=("harmonic", "stretched", "winslow", "normal"),
+                                             'for a remesh_mesh_equation other than "normal", whose mid-edge rows are '
+                                             'empty: with "harmonic" and unslaved, a fresh mesh of a neck narrower '
+                                             'than 8 nm slid along the surface as it was solved, benchmarks/ale3d.md, '
+                                             '"Collar quadrature, and the fresh meshes of a narrow neck")')
+    remesh_mesh_equation: str = param("normal", type=str, choices=ALE_MESH_EQUATIONS,
                                       doc='"ale": the mesh equation of remeshed meshes (as mesh_equation; "normal": '
                                           'their nodes move along the normal only, so a fresh conformal mesh keeps '
                                           'its shape as it is solved: benchmarks/ale3d.md, "Remeshed meshes that '

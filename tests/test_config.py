@@ -282,3 +282,11 @@ def test_neck3d_ale_needs_the_normal_collar():
                        'set collar.direction = "normal"')
     cfg = load_config("neck3d_tube_quick", ['fem.formulation="ale"', 'collar.direction="normal"'])
     assert cfg.fem.formulation == "ale" and cfg.control.stability
+
+
+def test_ale_mesh_equations_are_the_models():
+    """The config's choices of fem.mesh_equation / fem.remesh_mesh_equation are the ALE model's mesh equations."""
+    from constrict.config import ALE_MESH_EQUATIONS
+    from solvers.ale3d import MESH_EQUATIONS
+
+    assert ALE_MESH_EQUATIONS == MESH_EQUATIONS
