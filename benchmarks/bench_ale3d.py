@@ -38,7 +38,7 @@ def run_mesh(size: float, collar_size: float, radii, step: float, overrides, sti
              tangential=()) -> dict:
     extra = [] if stiffness is None else [f"fem.mesh_stiffness={stiffness}"]
     cfg = load_config("neck3d_tube_quick", [f"fem.mesh_size={size}", f"fem.collar_mesh_size={collar_size}",
-                                            'fem.formulation="ale"', 'collar.direction="normal"',
+                                            'fem.formulation="ale"', 'collar.direction="normal"', 'geometry.tension="reservoir"',
                                             "control.stability=false", *overrides, *extra])
     twin = neck3d.AxisymTwin.traced(cfg, 0.98 * min(radii))
     start = time.perf_counter()

@@ -597,6 +597,10 @@ class Neck3dGeometrySection:
 
     radius: float = param(20.0, type=float, units="nm", gt=0.0, le=LENGTH_MAX, doc="tube radius R")
     tube_length: float = param(100.0, type=float, units="nm", gt=0.0, le=LENGTH_MAX, doc="tube length L")
+    tension: str = param("area", type=str, choices=("area", "reservoir"),
+                         doc='"area": the total area fixed, the tension an unknown (the study\'s clamped tube; '
+                             'the only choice of fem.formulation = "lagrangian"); "reservoir": λ = σ given, the '
+                             'area free ("ale" only)')
 
 
 @dataclass(frozen=True)
@@ -752,6 +756,9 @@ class Neck3dConfig:
             raise ConfigError(f'fem.formulation = "ale" needs collar.direction = "normal" (got "{c.direction}": a '
                               "radial band has a tangential part, which a fluid with a uniform tension cannot carry "
                               'in a buckled state); set collar.direction = "normal"')
+        if f.formulation == "lagrangian" and g.tension != "area":
+            raise ConfigError(f'geometry.tension = "{g.tension}" needs fem.formulation = "ale" (the Lagrangian shell\'s '
+                              'tension is the multiplier of J = 1: its area is fixed); set geometry.tension = "area"')
         if k.stability and c.direction != "radial" and f.formulation == "lagrangian":
             raise ConfigError(f'control.stability = true needs collar.direction = "radial" (got "{c.direction}": a '
                               "follower load, whose tangent is not symmetric); set control.stability = false, or "

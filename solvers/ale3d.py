@@ -79,6 +79,17 @@ Past what any fixed chart allows: :mod:`solvers.remesh` gives the surface a new 
 current shape and moves the state onto it (:meth:`AleShellModel.rebuilt`), which the physics allows
 exactly because it depends on the surface only (the tension reservoir, the collar in the current height).
 
+Tension. With ``tension = "reservoir"`` λ ≡ σ is given (the axisymmetric tube of tension "reservoir": area
+free). With ``tension = "area"`` the total area is fixed instead, A(u) = A₀, and the uniform tension Λ is one
+more unknown (its multiplier): Π above with σ → Λ, and the constraint a :class:`solvers.newton.Border` of
+every solve. That is the study's 3D tube (clamped ends, J = 1): a fluid's local incompressibility fixes
+only the total area of the shape (the material flows to any area-preserving parametrisation), and the
+tangential balance ∇_s λ = 0 makes λ uniform. Squeezing that tube leaves it area to spare: its tension
+falls below zero and its ends are pushed apart (the axisymmetric twin: λ = −0.16 pN/nm and an axial force
+of +0.6 pN at a collar radius of 17.4 nm, −44 pN at 12.8 nm, from +0.2 and +50 pN unpinched), so it can
+buckle as a clamped column would. The stability tangent then holds the area's gradient as one more
+constraint row (:meth:`AleShellModel.constraint_rows`).
+
 The collar ring's nodes follow a rule too (:class:`RingRule`: at the collar's height z_c): radius
 control holds their mean radius, and the band acts at the current height, so the ring must stay
 under the band, whatever the mesh equation does along the tube.
@@ -108,19 +119,21 @@ import dolfinx.fem.petsc as fem_petsc
 from petsc4py import PETSc
 
 from constrict import compat
-from solvers.newton import NewtonSolver, assemble_scalar
+from solvers.newton import Border, NewtonSolver, assemble_scalar
 from solvers.shell3d import (PETSC_PREFIX, BandLoad, ShellModel, chart_measures, collar_measure, element_sizes,
                              shell_surface)
 from weakforms import collar as collar_band
 from weakforms import helfrich as hf
 
 __all__ = ["SpatialCollar", "MidEdgeRule", "RingRule", "AleShellModel", "SlavedMeshEquation", "STABILITY_TANGENTS",
-           "MESH_EQUATIONS", "mesh_energy_density"]
+           "MESH_EQUATIONS", "TENSIONS", "mesh_energy_density"]
 
 #: the tangents of :meth:`AleShellModel.stability` (module docstring, "Stability")
 STABILITY_TANGENTS = ("reduced", "penalty")
 #: the mesh energies of :func:`mesh_energy_density`
 MESH_EQUATIONS = ("harmonic", "stretched", "winslow", "normal")
+#: the tension of :class:`AleShellModel` (module docstring, "Tension"): σ given, or the area fixed
+TENSIONS = ("reservoir", "area")
 
 #: basix's P2 triangle: dofs 3, 4, 5 sit on the edges (1, 2), (0, 2), (0, 1) of the vertex dofs 0, 1, 2
 _P2_EDGE_VERTICES = ((1, 2), (0, 2), (0, 1))
@@ -402,7 +415,8 @@ class RingRule:
 
 class AleShellModel(ShellModel):
     """:class:`solvers.shell3d.ShellModel` in ALE statics (module docstring): u ∈ [P2]³ only,
-    tension σ uniform, the collar a :class:`SpatialCollar`.
+    the tension uniform (σ given, or Λ unknown with the area fixed: ``tension``, :data:`TENSIONS`), the
+    collar a :class:`SpatialCollar`.
 
     ``mesh_stiffness`` k (pN/nm) scales the mesh equation; it does not enter the
     physics.  ``tangential_stiffness`` k_t (pN/nm³) is the stability penalty.
@@ -417,7 +431,11 @@ class AleShellModel(ShellModel):
     def __init__(self, chart, embedding, coordinate, membrane, fem_options, edges: dict, collar: dict,
                  comm=None, mesh_stiffness: float = 1.0, tangential_stiffness: float = 100.0,
                  midedge_stiffness: float = 100.0, stability_tangent: str = "reduced", ring_stiffness: float = 100.0,
-                 slaved_midedges: bool = False, mesh_equation: str = "harmonic", mesh_length: float = 20.0):
+                 slaved_midedges: bool = False, mesh_equation: str = "harmonic", mesh_length: float = 20.0,
+                 tension: str = "reservoir"):
+        if tension not in TENSIONS:
+            raise ValueError(f"tension must be one of {TENSIONS}, got {tension!r}")
+        self.tension_mode = tension
         if mesh_equation not in MESH_EQUATIONS:
             raise ValueError(f"mesh_equation must be one of {MESH_EQUATIONS}, got {mesh_equation!r}")
         self._slaved = bool(slaved_midedges)
@@ -435,9 +453,13 @@ class AleShellModel(ShellModel):
                            mesh_stiffness=mesh_stiffness, tangential_stiffness=tangential_stiffness,
                            midedge_stiffness=midedge_stiffness, stability_tangent=stability_tangent,
                            ring_stiffness=ring_stiffness, slaved_midedges=slaved_midedges,
-                           mesh_equation=mesh_equation, mesh_length=mesh_length)
+                           mesh_equation=mesh_equation, mesh_length=mesh_length, tension=tension)
         super().__init__(chart, embedding, coordinate, membrane, fem_options, edges, collar, comm=comm)
         self.relax_passes = 0           # nothing to relax: no shear stabilisation
+        self._area_gradient = None
+        self._area_border = (Border(self.tension, self.tension_load_form, self._area_constraint,
+                                    ctol=1e-10 * self.reference_area, name="area")
+                             if tension == "area" else None)
         self.accept()
 
     def rebuilt(self, chart, embedding, coordinate, **changes) -> "AleShellModel":
@@ -532,6 +554,12 @@ class AleShellModel(ShellModel):
         self._hessian = ufl.derivative(physics, self.w, du)   # compiled by stability() only
         collar_at_unit = self.collar.energy(x, kin, dx_collar, unit)
         self.load_form = compat.form(ufl.replace(ufl.derivative(collar_at_unit, self.w, v), {v: v_n}))
+        # the fixed-area tube: ∂F/∂Λ (the area's variation tested along N̂) and the area's full gradient
+        self.tension_load_form = self._area_gradient_form = None
+        if self.tension_mode == "area":
+            area_variation = ufl.derivative(kin.area_density * dx, self.w, v)
+            self.tension_load_form = compat.form(ufl.replace(area_variation, {v: v_n}))
+            self._area_gradient_form = compat.form(area_variation)
         self.scalar_forms = {
             "bending": compat.form(hf.bending_energy(kin, p, dx)),
             "area": compat.form(kin.area_density * dx),
@@ -627,15 +655,43 @@ class AleShellModel(ShellModel):
         """The splitting field N̂ (saved and restored with the state)."""
         return self.N
 
+    def borders(self) -> list:
+        """As :meth:`ShellModel.borders`, and with ``tension = "area"`` the tension Λ with the area
+        constraint A(u) = A₀ (:meth:`_area_constraint`) under either control."""
+        return super().borders() + ([self._area_border] if self.tension_mode == "area" else [])
+
+    def _area_constraint(self):
+        """(c, g): c = A(u) − A₀ (nm², A₀ = ``reference_area``), g = ∂A/∂u (a PETSc Vec, zero at the
+        Dirichlet dofs; collective)."""
+        if self._area_gradient is None:
+            self._area_gradient = fem_petsc.create_vector(self._area_gradient_form)
+        g = self._area_gradient
+        with g.localForm() as local:
+            local.set(0.0)
+        fem_petsc.assemble_vector(g, self._area_gradient_form)
+        g.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+        g.array[self.fixed_dofs[self.fixed_dofs < g.getLocalSize()]] = 0.0
+        return assemble_scalar(self.scalar_forms["area"]) - self.reference_area, g
+
+    def save(self):
+        return super().save(), float(self.tension.value)
+
+    def restore(self, snapshot):
+        state, tension = snapshot
+        super().restore(state)
+        self.tension.value = tension
+
     def shear_force_norm(self) -> float:
         """No shear stabilisation in ALE: not applicable (nan)."""
         return math.nan
 
     def record(self, window: float = 10.0) -> dict:
-        """As :meth:`ShellModel.record`; the area is free here (tension reservoir), so ``area_change``
-        replaces ``area_error``, and the collar's work P·V_c (pN·nm) is added."""
+        """As :meth:`ShellModel.record`, with the tension Λ (pN/nm) and the collar's work P·V_c (pN·nm);
+        with the tension reservoir the area is free, so ``area_change`` replaces ``area_error``."""
         rec = super().record(window)
-        rec["area_change"] = rec.pop("area_error")
+        rec["tension_pN_per_nm"] = float(self.tension.value)
+        if self.tension_mode == "reservoir":
+            rec["area_change"] = rec.pop("area_error")
         rec["chart_stretch"] = self.chart_stretch
         rec["collar_potential_pNnm"] = float(self.collar.pressure.value) * assemble_scalar(
             self.scalar_forms["collar_volume"])
@@ -654,7 +710,7 @@ class AleShellModel(ShellModel):
 
         if self._inertia is None:
             if self._stability_tangent == "reduced":
-                self._inertia = ReducedInertia([compat.form(self._hessian)], self.bcs, self.mesh_rule_rows,
+                self._inertia = ReducedInertia([compat.form(self._hessian)], self.bcs, self.constraint_rows,
                                                self.comm, prefix=PETSC_PREFIX + "ale_stability_")
             else:
                 v, du = ufl.TestFunction(self.V_u), ufl.TrialFunction(self.V_u)
@@ -682,6 +738,18 @@ class AleShellModel(ShellModel):
             self._inertia.destroy()
             self._inertia = None
         self._stability_tangent = kind
+
+    def constraint_rows(self):
+        """The rows C of the reduced stability tangent: :meth:`mesh_rule_rows`, and with ``tension = "area"``
+        the area gradient gᵀ (the tension's constraint; the Hessian already holds Λ Hess A). A new Mat."""
+        C = self.mesh_rule_rows()
+        if self.tension_mode != "area":
+            return C
+        from solvers.stability import append_row
+
+        stacked = append_row(C, self._area_constraint()[1])
+        C.destroy()
+        return stacked
 
     def mesh_rule_rows(self):
         """C = Tᵀ ∂(mesh equation + mid-edge rule)/∂u at the current state: two rows per node that
@@ -732,5 +800,5 @@ class AleShellModel(ShellModel):
     # ---------------------------------------------------------------- output
     def _surface(self, points: np.ndarray):
         n_p1 = self.V_l.dofmap.index_map.size_local + self.V_l.dofmap.index_map.num_ghosts
-        return shell_surface(self.V_u, self.V_l, self.V_dg0, points, np.full(n_p1, self.sigma),
+        return shell_surface(self.V_u, self.V_l, self.V_dg0, points, np.full(n_p1, float(self.tension.value)),
                              self._cell_H, self._cell_A)

@@ -1147,7 +1147,6 @@ def trace_constriction(setup: NeckSetup, radius_min: float, points: int = 100, t
     z_tip reaches ``height_max`` (nm).  Its unpinched shape is stable or not
     by :func:`_unpinched_stable`.
     """
-    ell = setup.length_unit
     coarse = _run(setup, _start(setup, COARSE_STEP * 0.5, COARSE_TOL), radius_min, COARSE_TOL,
                   COARSE_STEP, COARSE_STEP_MAX, load_max, None, height_max)
     step = _curve_length(coarse) / (FINE_MARGIN * points)

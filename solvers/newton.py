@@ -234,108 +234,147 @@ def assemble_scalar(form) -> float:
     return float(value)
 
 
-class BorderedNewton:
-    """Newton's method for F(w, P) = 0, c(w) = 0: one extra unknown P and one scalar constraint.
+@dataclass
+class Border:
+    """One extra unknown of a bordered Newton solve and the scalar equation that fixes it.
 
-    F(w, P) = F₀(w) + P G(w) is the residual of a :class:`NewtonSolver` whose
-    load factor P (a ``fem.Constant``) enters linearly, G = ∂F/∂P its compiled
-    form; c(w) a scalar measure minus its target (displacement control, e.g.
-    the collar radius with the collar pressure unknown). Each iteration solves
-    the bordered system
-
-        [ J  G ] [δw]     [F]
-        [ gᵀ 0 ] [δP] = − [c],    g = ∂c/∂w,
-
-    by block elimination on one factorization of J (Keller's bordering
-    algorithm; Allgower & Georg, ch. 10): J a = F, J b = G, then
-    δP = (c − g·a)/(g·b) and δw = −a − δP b, shortened after the first
-    iteration by backtracking (t = 1, ½, ... until ‖F‖ decreases; the first
-    one is the tangent step to the new constraint and raises ‖F‖). Converged when ‖F‖ ≤ atol or
-    ‖F‖ ≤ rtol‖F₀‖, and |c| ≤ ctol; anything else is a failure.
-
-    ``constraint()`` returns (c, g) at the current w, g a PETSc Vec in the
-    layout of w (zero at Dirichlet dofs); it must be collective. ``fixed_dofs``:
-    the local indices of the Dirichlet dofs (G is zeroed there).
+    ``parameter``: the ``fem.Constant`` the residual depends on linearly, F = F₀ + P G; ``load_form``:
+    G = ∂F/∂P, compiled; ``constraint()``: (c, g) at the current w, c a scalar measure minus its target,
+    g = ∂c/∂w a PETSc Vec in the layout of w (zero at Dirichlet dofs; collective), valid until the next
+    call; ``ctol``: |c| at convergence; ``name``: for messages.
     """
 
-    def __init__(self, newton: NewtonSolver, pressure, load_form, constraint, ctol: float, fixed_dofs):
+    parameter: object
+    load_form: object
+    constraint: object
+    ctol: float
+    name: str = "constraint"
+
+
+class BorderedNewton:
+    """Newton's method for F(w, P) = 0, c(w) = 0: k extra unknowns P = (P₁..P_k) and k scalar constraints.
+
+    F(w, P) = F₀(w) + Σ P_i G_i(w) is the residual of a :class:`NewtonSolver` whose parameters P_i
+    (``fem.Constant``) enter linearly, G_i = ∂F/∂P_i compiled forms; c_i(w) scalar measures minus their
+    targets (:class:`Border`: e.g. the collar radius with the collar pressure unknown, or the area with
+    the tension unknown). Each iteration solves the bordered system
+
+        [ J  G ] [δw]     [F]
+        [ gᵀ 0 ] [δP] = − [c],    G = (G₁..G_k),  g = (∂c₁/∂w..∂c_k/∂w),
+
+    by block elimination on one factorization of J (Keller's bordering algorithm; Allgower & Georg,
+    ch. 10): J a = F, J B = G, then (gᵀB) δP = c − gᵀa and δw = −a − B δP, shortened after the first
+    iteration by backtracking (t = 1, ½, ... until ‖F‖ decreases; the first one is the tangent step to
+    the new constraints and raises ‖F‖). Converged when ‖F‖ ≤ atol or ‖F‖ ≤ rtol‖F₀‖, and every
+    |c_i| ≤ ctol_i; anything else is a failure. ``fixed_dofs``: the local indices of the Dirichlet dofs
+    (G is zeroed there).
+    """
+
+    def __init__(self, newton: NewtonSolver, borders, fixed_dofs):
         self.newton = newton
-        self.pressure = pressure
-        self.load_form = load_form
-        self.constraint = constraint
-        self.ctol = float(ctol)
-        self._load = newton.vector.duplicate()
+        self.borders = list(borders)
+        if not self.borders:
+            raise ValueError("BorderedNewton needs at least one Border")
+        self._loads = [newton.vector.duplicate() for _ in self.borders]
         self._a = newton.vector.duplicate()
-        self._b = newton.vector.duplicate()
+        self._b = [newton.vector.duplicate() for _ in self.borders]
         self._bc_dofs = np.asarray(fixed_dofs, dtype=np.int32)   # local indices of the Dirichlet dofs
 
     def _tolerances(self):
         rtol, atol, _, max_it = self.newton.snes.getTolerances()
         return rtol, atol, max_it
 
+    def _constraints(self):
+        """(c, [g]) of every border at the current state; each g copied (a border's Vec may be shared)."""
+        values, grads = [], []
+        for border in self.borders:
+            c, g = border.constraint()
+            values.append(float(c))
+            grads.append(g.copy())
+        return np.array(values), grads
+
     def solve(self) -> NewtonResult:
         nt = self.newton
         x = compat.petsc_vec(nt.w)
         ksp = nt.snes.getKSP()
+        ctol = np.array([b.ctol for b in self.borders])
+        grads = []
         with nt.project_defaults():
             rtol, atol, max_it = self._tolerances()
             ksp.setFromOptions()
             norm0 = None
-            for it in range(max_it + 1):
-                nt._assemble_residual(nt.snes, x, nt.vector)
-                norm = nt.vector.norm()
-                c, g = self.constraint()
-                if norm0 is None:
-                    norm0 = norm
-                log.debug("bordered Newton %d: |F| = %.3e, c = %.3e, P = %.6g", it, norm, c,
-                          float(self.pressure.value))
-                if not np.isfinite(norm) or not np.isfinite(c):
-                    return NewtonResult(False, it, -1, norm, failure="bordered Newton: residual not finite")
-                if (norm <= atol or norm <= rtol * norm0) and abs(c) <= self.ctol:
-                    log.debug("bordered Newton converged in %d iterations, |F| = %.3e, c = %.2e", it, norm, c)
-                    return NewtonResult(True, it, 2, norm)
-                if it == max_it:
-                    break
-                nt._assemble_jacobian(nt.snes, x, nt.matrix, nt.matrix)
-                with self._load.localForm() as local:
-                    local.set(0.0)
-                fem_petsc.assemble_vector(self._load, self.load_form)
-                self._load.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
-                self._load.array[self._bc_dofs[self._bc_dofs < self._load.getLocalSize()]] = 0.0
-                ksp.setOperators(nt.matrix)
-                try:
-                    ksp.solve(nt.vector, self._a)
-                    ksp.solve(self._load, self._b)
-                except PETSc.Error as exc:       # e.g. MUMPS: a singular or failed factorization
-                    return NewtonResult(False, it, -3, norm,
-                                        failure=f"bordered Newton: linear solve failed (PETSc error {exc.ierr})")
-                if ksp.getConvergedReason() < 0:
-                    return NewtonResult(False, it, ksp.getConvergedReason(), norm,
-                                        failure=f"bordered Newton: linear solve failed ({ksp.getConvergedReason()})")
-                gb = g.dot(self._b)
-                if gb == 0.0 or not np.isfinite(gb):
-                    return NewtonResult(False, it, -1, norm, failure="bordered Newton: singular border (g·J⁻¹G = 0)")
-                dP = (c - g.dot(self._a)) / gb
-                self._a.axpy(dP, self._b)            # the full update is −(a + δP b)
-                # the first update is the tangent step to the new constraint: taken whole
-                self._line_search(x, norm, dP, cuts=0 if it == 0 else 4)
+            try:
+                for it in range(max_it + 1):
+                    nt._assemble_residual(nt.snes, x, nt.vector)
+                    norm = nt.vector.norm()
+                    for g in grads:
+                        g.destroy()
+                    c, grads = self._constraints()
+                    if norm0 is None:
+                        norm0 = norm
+                    log.debug("bordered Newton %d: |F| = %.3e, c = %s, P = %s", it, norm, np.array2string(c, precision=3),
+                              [float(b.parameter.value) for b in self.borders])
+                    if not np.isfinite(norm) or not np.all(np.isfinite(c)):
+                        return NewtonResult(False, it, -1, norm, failure="bordered Newton: residual not finite")
+                    if (norm <= atol or norm <= rtol * norm0) and np.all(np.abs(c) <= ctol):
+                        log.debug("bordered Newton converged in %d iterations, |F| = %.3e, c = %s", it, norm, c)
+                        return NewtonResult(True, it, 2, norm)
+                    if it == max_it:
+                        break
+                    nt._assemble_jacobian(nt.snes, x, nt.matrix, nt.matrix)
+                    owned = self._bc_dofs[self._bc_dofs < nt.vector.getLocalSize()]
+                    for border, load in zip(self.borders, self._loads):
+                        with load.localForm() as local:
+                            local.set(0.0)
+                        fem_petsc.assemble_vector(load, border.load_form)
+                        load.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+                        load.array[owned] = 0.0
+                    ksp.setOperators(nt.matrix)
+                    try:
+                        ksp.solve(nt.vector, self._a)
+                        for load, b in zip(self._loads, self._b):
+                            ksp.solve(load, b)
+                    except PETSc.Error as exc:       # e.g. MUMPS: a singular or failed factorization
+                        return NewtonResult(False, it, -3, norm,
+                                            failure=f"bordered Newton: linear solve failed (PETSc error {exc.ierr})")
+                    if ksp.getConvergedReason() < 0:
+                        return NewtonResult(False, it, ksp.getConvergedReason(), norm,
+                                            failure=f"bordered Newton: linear solve failed ({ksp.getConvergedReason()})")
+                    gB = np.array([[g.dot(b) for b in self._b] for g in grads])
+                    ga = np.array([g.dot(self._a) for g in grads])
+                    try:
+                        dP = np.linalg.solve(gB, c - ga)
+                    except np.linalg.LinAlgError:
+                        dP = np.full(len(c), np.nan)
+                    if not np.all(np.isfinite(dP)):
+                        return NewtonResult(False, it, -1, norm,
+                                            failure="bordered Newton: singular border (gᵀJ⁻¹G singular)")
+                    for step, b in zip(dP, self._b):
+                        self._a.axpy(step, b)            # the full update is −(a + B δP)
+                    # the first update is the tangent step to the new constraints: taken whole
+                    self._line_search(x, norm, dP, cuts=0 if it == 0 else 4)
+            finally:
+                for g in grads:
+                    g.destroy()
+        worst = int(np.argmax(np.abs(c) / ctol))
         return NewtonResult(False, max_it, -5, norm,
                             failure=f"bordered Newton: no convergence in {max_it} iterations "
-                                    f"(|F| = {norm:.3e}, constraint {c:.3e})")
+                                    f"(|F| = {norm:.3e}, {self.borders[worst].name} {c[worst]:.3e})")
 
-    def _line_search(self, x, norm: float, dP: float, cuts: int = 4):
-        """x ← x − t(a + δP b), P ← P + t δP with t = 1, ½, ¼, ... until ‖F‖ decreases (backtracking;
+    def _line_search(self, x, norm: float, dP, cuts: int = 4):
+        """x ← x − t(a + B δP), P ← P + t δP with t = 1, ½, ¼, ... until ‖F‖ decreases (backtracking;
         the last t is taken if none does: the next iteration's Newton step decides)."""
         nt = self.newton
         x0 = x.copy()
-        p0 = float(self.pressure.value)
+        p0 = [float(b.parameter.value) for b in self.borders]
         t = 1.0
         try:
             for cut in range(cuts + 1):
                 x0.copy(x)
                 x.axpy(-t, self._a)
                 x.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
-                self.pressure.value = p0 + t * dP
+                for border, value, step in zip(self.borders, p0, dP):
+                    border.parameter.value = value + t * step
                 if cut == cuts:
                     break
                 nt._assemble_residual(nt.snes, x, nt.vector)
@@ -349,5 +388,5 @@ class BorderedNewton:
             log.debug("bordered Newton: line search step %.3g", t)
 
     def destroy(self):
-        for v in (self._load, self._a, self._b):
+        for v in (*self._loads, self._a, *self._b):
             v.destroy()

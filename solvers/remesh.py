@@ -186,7 +186,7 @@ def remesh(model, size, elements_around: int, transfer: str = "field", **changes
     ``size(d)``: the 3D element size (nm) at meridian arc length d (nm) from the collar ring;
     ``elements_around``: the least number of elements around the neck (h ≤ 2π r/n); ``changes``: model
     options the new model takes otherwise (:meth:`solvers.ale3d.AleShellModel.rebuilt`).
-    The new model carries the old one's load (collar pressure, control, target radius) and its
+    The new model carries the old one's load (collar pressure, tension, control, target radius) and its
     reference collar radius and area (so constriction and area change stay measured from the start);
     it is not solved.
     """
@@ -208,6 +208,7 @@ def remesh(model, size, elements_around: int, transfer: str = "field", **changes
                            embed if transfer == "field" else None, **changes)
     new.set_control(model.control)
     new.collar.update(float(model.collar.pressure.value))
+    new.tension.value = float(model.tension.value)
     new.target_radius = model.target_radius
     new.reference_ring_radius = model.reference_ring_radius
     new.reference_area = model.reference_area

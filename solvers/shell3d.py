@@ -62,7 +62,7 @@ from petsc4py import PETSc
 from constrict import compat
 from constrict.fields import Surface, gather_p2_surface
 from geometry import charts
-from solvers.newton import BorderedNewton, NewtonResult, NewtonSolver, assemble_scalar, default_options
+from solvers.newton import Border, BorderedNewton, NewtonResult, NewtonSolver, assemble_scalar, default_options
 from weakforms import collar as collar_band
 from weakforms import helfrich as hf
 
@@ -274,9 +274,9 @@ class ShellModel:
         self._build_ring()
         opts = default_options(fem_options.newton_rtol, fem_options.newton_atol, fem_options.newton_max_it)
         self.newton = self._make_newton(opts)
-        self.bordered = BorderedNewton(self.newton, self.collar.pressure, self.load_form,
-                                       self._radius_constraint, ctol=1e-9 * max(1.0, self.ring_radius()),
-                                       fixed_dofs=self.fixed_dofs)
+        self._radius_border = Border(self.collar.pressure, self.load_form, self._radius_constraint,
+                                     ctol=1e-9 * max(1.0, self.ring_radius()), name="collar radius")
+        self._bordered = {}         # one BorderedNewton per set of borders (borders())
         self.control = "pressure"
         self._inertia = None
         self._mass = None
@@ -546,8 +546,19 @@ class ShellModel:
         """The current state becomes the shear-stabilisation reference."""
         self.X_shear.x.array[:] = self.X0.x.array + self.w.x.array[self.map_u]
 
+    def borders(self) -> list:
+        """The extra unknowns of the current control and their equations (:class:`solvers.newton.Border`):
+        the collar pressure with the collar radius under radius control; none under pressure control."""
+        return [self._radius_border] if self.control == "radius" else []
+
     def _solve_once(self) -> NewtonResult:
-        return self.newton.solve() if self.control == "pressure" else self.bordered.solve()
+        borders = self.borders()
+        if not borders:
+            return self.newton.solve()
+        key = tuple(b.name for b in borders)
+        if key not in self._bordered:
+            self._bordered[key] = BorderedNewton(self.newton, borders, self.fixed_dofs)
+        return self._bordered[key].solve()
 
     def _response(self) -> float:
         """The quantity the control does not fix: the pressure (radius control) or the collar radius."""

@@ -39,13 +39,14 @@ import logging
 from dataclasses import dataclass
 
 import dolfinx.fem.petsc as fem_petsc
+import numpy as np
 from petsc4py import PETSc
 
 from solvers.newton import projected_options
 
 log = logging.getLogger(__name__)
 
-__all__ = ["Inertia", "InertiaCheck", "LowestMode", "ReducedInertia"]
+__all__ = ["Inertia", "InertiaCheck", "LowestMode", "ReducedInertia", "append_row"]
 
 
 @dataclass(frozen=True)
@@ -395,3 +396,26 @@ def _saddle_matrix(H, C):
     CT.destroy()
     zero.destroy()
     return K
+
+
+def append_row(C, g):
+    """The AIJ matrix [[C], [gᵀ]]: C with one more row, g's entries (a Vec of C's column layout), owned by
+    process 0 (a new Mat; collective)."""
+    comm = C.getComm()
+    local_cols, global_cols = C.getSizes()[1]
+    rows = 1 if comm.rank == 0 else 0
+    G = PETSc.Mat().create(comm)
+    G.setSizes(((rows, 1), (local_cols, global_cols)))
+    G.setType("aij")
+    # a dense row: per-row counts as scalars (an empty array on the processes without a row hangs MPIAIJ's
+    # collective preallocation)
+    G.setPreallocationNNZ((local_cols, global_cols - local_cols))
+    start, end = g.getOwnershipRange()
+    values = g.getArray(readonly=True)
+    nonzero = np.flatnonzero(values)
+    G.setValues([0], (start + nonzero).astype(PETSc.IntType), values[nonzero])
+    G.assemble()
+    stacked = PETSc.Mat().createNest([[C], [G]], comm=comm)
+    stacked.convert("aij")                      # in place (petsc4py's convert without ``out``)
+    G.destroy()
+    return stacked

@@ -10,7 +10,8 @@ the *same* problem (:func:`solvers.axisym_neck.trace_constriction`).
 
 The tube (model.md §2, case 2; the study's Fig. S4 geometry): cylinder R, L,
 both ends clamped (u = 0: fixed height and radius, normal held radial), area
-incompressible (λ free, starting at σ). The axisymmetric twin is the tube
+incompressible (λ free, starting at σ; ALE: the total area fixed and the
+uniform tension unknown, or with ``geometry.tension = "reservoir"`` λ = σ). The axisymmetric twin is the tube
 with ``tension = "area"`` and the collar as a band in the area coordinate
 (2πR × the 3D band in reference arc length: the same material band).
 
@@ -88,15 +89,15 @@ def build_model(cfg, comm=None):
                                    ring_stiffness=cfg.fem.ring_stiffness,
                                    stability_tangent=cfg.fem.ale_stability,
                                    slaved_midedges=cfg.fem.slaved_midedges, mesh_equation=cfg.fem.mesh_equation,
-                                   mesh_length=g.radius)
+                                   mesh_length=g.radius, tension=g.tension)
     return shell3d.ShellModel(chart, profile.embedding(), profile.coordinate(), cfg.membrane, cfg.fem,
                               edges, collar, comm=comm)
 
 
 def axisym_setup(cfg):
     """The axisymmetric problem identical to the 3D one. Lagrangian: area fixed, the collar band in the
-    area coordinate (2πR × the 3D band in reference arc length). ALE: the tension reservoir λ = σ, the
-    normal band in the height z."""
+    area coordinate (2πR × the 3D band in reference arc length). ALE: the normal band in the height z, and
+    the tension of ``geometry.tension`` (area fixed, or the reservoir λ = σ)."""
     from solvers.axisym_neck import Collar, NeckSetup
 
     g, c, m = cfg.geometry, cfg.collar, cfg.membrane
@@ -104,7 +105,7 @@ def axisym_setup(cfg):
         collar = Collar(height=c.height, position=c.position, measure="height", edge_width=c.edge_width,
                         direction="normal", side="centred")
         return NeckSetup(case="tube", kappa=m.kappa, sigma=m.sigma, radius=g.radius, length=g.tube_length,
-                         tension="reservoir", collar=collar, spontaneous_curvature=m.spontaneous_curvature,
+                         tension=g.tension, collar=collar, spontaneous_curvature=m.spontaneous_curvature,
                          kappa_gauss=m.kappa_gauss)
     circumference = 2.0 * math.pi * g.radius
     collar = Collar(height=circumference * c.height, position=circumference * c.position, measure="area",

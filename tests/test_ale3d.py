@@ -30,7 +30,7 @@ AXIAL_FORCE = math.pi * KAPPA / R + 2 * math.pi * SIGMA * R      # 50.265 pN
 def ale_tube():
     from studies import neck3d
 
-    cfg = load_config("neck3d_tube_quick", ['fem.formulation="ale"', 'collar.direction="normal"'])
+    cfg = load_config("neck3d_tube_quick", ['fem.formulation="ale"', 'collar.direction="normal"', 'geometry.tension="reservoir"'])
     model = neck3d.build_model(cfg)
     first = model.solve_at(0.0)
     assert first.converged, first.reason_name
@@ -172,7 +172,7 @@ def test_slaved_stretched_ale_tube_reaches_10nm():
     from solvers.continuation import StepRules, natural_parameter
     from studies import neck3d
 
-    cfg = load_config("neck3d_tube_quick", ['fem.formulation="ale"', 'collar.direction="normal"',
+    cfg = load_config("neck3d_tube_quick", ['fem.formulation="ale"', 'collar.direction="normal"', 'geometry.tension="reservoir"',
                                             "fem.slaved_midedges=true", 'fem.mesh_equation="stretched"'])
     model = neck3d.build_model(cfg)
     assert model.solve_at(0.0).converged
@@ -232,7 +232,7 @@ def test_remeshed_tube_keeps_its_state_and_its_twin(ale_tube):
 
 
 ALE_QUICK = ["neck3d_tube_quick", "--set", 'fem.formulation="ale"', "--set", 'collar.direction="normal"',
-             "--set", "control.radius_min=18", "--set", "study.compare_axisym=false",
+             "--set", 'geometry.tension="reservoir"', "--set", "control.radius_min=18", "--set", "study.compare_axisym=false",
              "--set", "output.every=1", "--set", "output.figures=false"]
 
 

@@ -281,7 +281,19 @@ def test_neck3d_ale_needs_the_normal_collar():
                        'a tangential part, which a fluid with a uniform tension cannot carry in a buckled state); '
                        'set collar.direction = "normal"')
     cfg = load_config("neck3d_tube_quick", ['fem.formulation="ale"', 'collar.direction="normal"'])
-    assert cfg.fem.formulation == "ale" and cfg.control.stability
+    assert cfg.fem.formulation == "ale" and cfg.control.stability and cfg.geometry.tension == "area"
+
+
+def test_neck3d_tension_reservoir_needs_the_ale_shell():
+    """The Lagrangian shell's tension is the multiplier of J = 1 (its area is fixed): the reservoir is refused
+    there with the key and the way out; the ALE shell takes both."""
+    message = _error(['geometry.tension="reservoir"'], name="neck3d_tube_quick")
+    assert message == ('geometry.tension = "reservoir" needs fem.formulation = "ale" (the Lagrangian shell\'s '
+                       'tension is the multiplier of J = 1: its area is fixed); set geometry.tension = "area"')
+    for tension in ("area", "reservoir"):
+        cfg = load_config("neck3d_tube_quick", ['fem.formulation="ale"', 'collar.direction="normal"',
+                                                f'geometry.tension="{tension}"'])
+        assert cfg.geometry.tension == tension
 
 
 def test_ale_mesh_equations_are_the_models():

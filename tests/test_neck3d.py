@@ -41,7 +41,7 @@ def test_axisym_twin_solves_at_the_radius_asked():
     from solvers.axisym_neck import solve_radius
     from studies import neck3d
 
-    cfg = load_config("neck3d_tube_quick", ['fem.formulation="ale"', 'collar.direction="normal"'])
+    cfg = load_config("neck3d_tube_quick", ['fem.formulation="ale"', 'collar.direction="normal"', 'geometry.tension="reservoir"'])
     twin = neck3d.AxisymTwin.traced(cfg, 2.0, points=60, tol=1e-6)   # as a run to 2 nm traces it
     exact = solve_radius(twin.setup, 19.5, guess=twin.states[0], tol=1e-8).line_load
     assert twin.line_load(19.5) == pytest.approx(exact, rel=1e-6)      # the twin solves at tol 1e-6

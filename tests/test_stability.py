@@ -112,3 +112,52 @@ def test_reduced_lowest_mode_is_the_constrained_eigenpair(shifted_laplacian):
         saddle.destroy()
         mass.destroy()
         start.destroy()
+
+
+def test_append_row_adds_a_constraint(shifted_laplacian):
+    """append_row(C, g) is [[C], [gᵀ]] (checked entry by entry), and as the rows of a ReducedInertia it
+    adds one constraint: with the mean and the x-moment ∫(x − ½)v held, s = 1.2·5π² leaves only the
+    (1, 2) mode below s on ker C (the (2, 1) mode, mean-free, has an x-moment; the constrained roots of
+    both classes lie above s), so 2 constraint rows + 1 negative mode, against 2 with the mean alone."""
+    import dolfinx.fem.petsc as fem_petsc
+    import ufl
+    from petsc4py import PETSc
+
+    from solvers.stability import ReducedInertia, append_row
+
+    form, bcs, shift, constraint, comm, V = shifted_laplacian
+    x = ufl.SpatialCoordinate(V.mesh)[0]
+    v = ufl.TestFunction(V)
+    moment = fem_petsc.assemble_vector(compat.form((x - 0.5) * v * ufl.dx))
+    moment.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+    fem_petsc.set_bc(moment, bcs)
+    C = constraint()
+    stacked = append_row(C, moment)
+    assert stacked.getSize() == (2, C.getSize()[1])
+    probe = moment.duplicate()              # random, the same on any partition
+    first, last = probe.getOwnershipRange()
+    probe.setArray(np.random.default_rng(2).uniform(-1.0, 1.0, probe.getSize())[first:last])
+    rows, row = stacked.createVecLeft(), C.createVecLeft()
+    stacked.mult(probe, rows)
+    C.mult(probe, row)
+    values = np.concatenate(comm.allgather(rows.array_r))
+    expected = np.concatenate(comm.allgather(row.array_r))
+    assert values[0] == pytest.approx(expected[0], rel=1e-14)
+    assert values[1] == pytest.approx(moment.dot(probe), rel=1e-14)
+    stacked.destroy()
+    C.destroy()
+
+    def both():
+        first = constraint()
+        out = append_row(first, moment)
+        first.destroy()
+        return out
+
+    shift.value = 1.2 * 5 * math.pi ** 2
+    saddle = ReducedInertia(form, bcs, both, comm, prefix="test_stacked_")
+    try:
+        inertia = saddle.count()
+        assert inertia.expected == 2 and inertia.zero == 0
+        assert inertia.excess == 1
+    finally:
+        saddle.destroy()

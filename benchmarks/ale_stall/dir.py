@@ -23,7 +23,10 @@ model.collar.update(data["P"][i])
 model.set_control("radius")
 model.set_load(model.ring_radius() - dr)
 model.accept()
-b, nt = model.bordered, model.newton
+nt = model.newton
+border = model.borders()[0]          # the collar radius, the pressure unknown
+load_vec, a_vec, b_vec = (nt.vector.duplicate() for _ in range(3))
+fixed = model.fixed_dofs[model.fixed_dofs < nt.vector.getLocalSize()]
 x = compat.petsc_vec(model.w)
 ksp = nt.snes.getKSP()
 X = model.X0.x.array.reshape(-1, 3)
@@ -35,18 +38,18 @@ def bordered_step():
         ksp.setFromOptions()
         nt._assemble_residual(nt.snes, x, nt.vector)
         F0 = nt.vector.copy()
-        c, g = b.constraint()
+        c, g = border.constraint()
         nt._assemble_jacobian(nt.snes, x, nt.matrix, nt.matrix)
-        b._load.set(0.0)
-        fp.assemble_vector(b._load, b.load_form)
-        b._load.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
-        b._load.array[b._bc_dofs[b._bc_dofs < b._load.getLocalSize()]] = 0.0
+        load_vec.set(0.0)
+        fp.assemble_vector(load_vec, border.load_form)
+        load_vec.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+        load_vec.array[fixed] = 0.0
         ksp.setOperators(nt.matrix)
-        ksp.solve(F0, b._a)
-        ksp.solve(b._load, b._b)
-        dP = (c - g.dot(b._a)) / g.dot(b._b)
-        s = b._a.copy()
-        s.axpy(dP, b._b)
+        ksp.solve(F0, a_vec)
+        ksp.solve(load_vec, b_vec)
+        dP = (c - g.dot(a_vec)) / g.dot(b_vec)
+        s = a_vec.copy()
+        s.axpy(dP, b_vec)
     return F0.norm(), c, s, dP
 
 

@@ -16,7 +16,7 @@ for i in [int(s) for s in args.get("idx", "0,-1").split(",")]:
     F0 = nt.vector.duplicate(); nt._assemble_residual(nt.snes, x, F0)
     nt._assemble_jacobian(nt.snes, x, nt.matrix, nt.matrix)
     d = x.duplicate(); d.array[:] = rng.standard_normal(d.getLocalSize())
-    fixed = model.bordered._bc_dofs
+    fixed = model.fixed_dofs
     d.array[fixed[fixed < d.getLocalSize()]] = 0.0      # the Dirichlet dofs stay
     Jd = x.duplicate(); nt.matrix.mult(d, Jd)
     out = []

@@ -15,7 +15,7 @@ from constrict import compat  # noqa: E402
 from constrict.config import load_config  # noqa: E402
 from studies import neck3d  # noqa: E402
 
-cfg = load_config("neck3d_tube_quick", ['fem.formulation="ale"', 'collar.direction="normal"', "control.stability=false",
+cfg = load_config("neck3d_tube_quick", ['fem.formulation="ale"', 'collar.direction="normal"', 'geometry.tension="reservoir"', "control.stability=false",
                                         f'fem.mesh_equation="{sys.argv[1]}"'])
 model = neck3d.build_model(cfg)
 newton = model.newton

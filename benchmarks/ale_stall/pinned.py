@@ -19,7 +19,7 @@ V = model.V_u
 ncell = model.mesh.topology.index_map(2).size_local
 cd = compat.cell_dofs(V)[:ncell]
 vertex = np.unique(cd[:, :3]); mid = np.unique(cd[:, 3:])
-fixed = set(model.bordered._bc_dofs.tolist())
+fixed = set(model.fixed_dofs.tolist())
 print("vertex nodes", len(vertex), "mid nodes", len(mid))
 ksp = PETSc.KSP().create(); ksp.setOptionsPrefix("vt_")
 opts = _default_options(False)

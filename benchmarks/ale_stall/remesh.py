@@ -23,7 +23,7 @@ args = dict(a.split("=", 1) for a in sys.argv[1:] if not a.startswith("set:"))
 extra = [a[4:] for a in sys.argv[1:] if a.startswith("set:")]
 rmin = float(args.get("rmin", 2)); step = float(args.get("step", 0.5)); qmin = float(args.get("q", 0.6))
 around = int(args.get("around", 48))
-cfg = load_config("neck3d_tube_quick", ['fem.formulation="ale"', 'collar.direction="normal"', "control.stability=false"]
+cfg = load_config("neck3d_tube_quick", ['fem.formulation="ale"', 'collar.direction="normal"', 'geometry.tension="reservoir"', "control.stability=false"]
                   + extra)
 f = cfg.fem
 

@@ -19,7 +19,7 @@ rmin = float(args.get("rmin", 14.3)); step = float(args.get("step", 0.5))
 mesh = float(args.get("mesh", 4)); cmesh = float(args.get("cmesh", 1)); out = args.get("out", "states.npz")
 extra = [a for a in sys.argv[1:] if a.startswith("set:")]
 cfg = load_config("neck3d_tube_quick", [f"fem.mesh_size={mesh}", f"fem.collar_mesh_size={cmesh}",
-                                        'collar.direction="normal"', "control.stability=false"] + [e[4:] for e in extra])
+                                        'collar.direction="normal"', 'geometry.tension="reservoir"', "control.stability=false"] + [e[4:] for e in extra])
 g, c = cfg.geometry, cfg.collar
 
 def build(k=1.0):

@@ -14,7 +14,7 @@ from constrict import compat
 from solvers import shell3d
 import dolfinx.fem as fem
 from mpi4py import MPI
-cfg = load_config("neck3d_tube_quick", ['fem.formulation="ale"', 'collar.direction="normal"'])
+cfg = load_config("neck3d_tube_quick", ['fem.formulation="ale"', 'collar.direction="normal"', 'geometry.tension="reservoir"'])
 setup = neck3d.axisym_setup(cfg)
 curve = trace_constriction(setup, float(sys.argv[1]), points=40, tol=1e-8)
 st = curve.states[-1]

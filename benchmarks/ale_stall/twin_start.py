@@ -30,7 +30,7 @@ if args.get("log"):
     import logging
     logging.basicConfig(level=logging.INFO, format="%(name)s: %(message)s", force=True)
 around = int(round(int(args.get("around", 48)) / factor))
-cfg = load_config("neck3d_tube_quick", ['fem.formulation="ale"', 'collar.direction="normal"', "control.stability=false",
+cfg = load_config("neck3d_tube_quick", ['fem.formulation="ale"', 'collar.direction="normal"', 'geometry.tension="reservoir"', "control.stability=false",
                                         f"fem.mesh_size={4.0 * factor}", f"fem.collar_mesh_size={1.0 * factor}"]
                   + extra)
 t0 = time.perf_counter()
