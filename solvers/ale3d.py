@@ -438,7 +438,9 @@ class AleShellModel(ShellModel):
         self.tension_mode = tension
         if mesh_equation not in MESH_EQUATIONS:
             raise ValueError(f"mesh_equation must be one of {MESH_EQUATIONS}, got {mesh_equation!r}")
-        self._slaved = bool(slaved_midedges)
+        # "normal" is integrated at the vertices, where the P2 mid-edge basis functions vanish: its mid-edge
+        # rows are exactly zero, so the slaving's transfer would add nothing (and cost a matrix per step)
+        self._slaved = bool(slaved_midedges) and mesh_equation != "normal"
         self._mesh_equation = mesh_equation
         self._mesh_length = float(mesh_length)
         self._stability_tangent = None

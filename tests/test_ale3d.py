@@ -195,7 +195,9 @@ def test_remeshed_tube_keeps_its_state_and_its_twin(ale_tube):
     radius: Newton converges in at most 6 iterations, the ring is at the target, the line load moves
     by less than 0.5 % and stays within 0.5 % of the axisymmetric twin (measured, remeshed meshes with
     the mesh equation "normal": 0.235349 before, 0.235388 after against the twin's 0.235762, −0.175 % and
-    −0.158 %; with "harmonic", slaved, +0.239 % after), the neck stays round (n = 1..6 < 1e-3), the new chart's modulus
+    −0.158 %; with "harmonic", slaved, +0.239 % after; on another machine of the same Debian 12, whose gmsh
+    meshed the same charts otherwise, 0.235373 and 0.235421, quality 0.746, the same for the code before and
+    after the fixed-area tension), the neck stays round (n = 1..6 < 1e-3), the new chart's modulus
     ln ρ_out is the surface's (1/2π)∫dA/r² within 0.5 %, and the new elements' least quality is above
     0.65 (measured 0.693; the old mesh's 0.742 here: a remesh pays off below 0.6, where the run makes
     it, e.g. 0.594 → 0.709 at 12.5 nm)."""
@@ -296,3 +298,95 @@ def test_fresh_mesh_of_a_narrow_neck_moves_along_the_normal(ale_tube):
     assert rec["line_load_pN_per_nm"] == pytest.approx(state.line_load, rel=1e-2)
     assert across.max() < 0.1
     assert rec["min_element_quality"] > 0.7
+
+
+@pytest.fixture(scope="module")
+def ale_area_tube():
+    from studies import neck3d
+
+    cfg = load_config("neck3d_tube_quick", ['fem.formulation="ale"', 'collar.direction="normal"',
+                                            'geometry.tension="area"'])
+    model = neck3d.build_model(cfg)
+    first = model.solve_at(0.0)
+    assert first.converged, first.reason_name
+    return cfg, model, model.save()
+
+
+def test_fixed_area_tube_follows_its_twin_and_keeps_its_area(ale_area_tube):
+    """The study's clamped tube (geometry.tension = "area": the total area fixed, the tension Λ an unknown
+    bordered with it). Unpinched: the equilibrium cylinder, Λ = σ within 1e-4 pN/nm (the discrete
+    equilibrium at the discrete area: measured σ − 2.2e-5; at L = 40 nm σ − 1.9e-3). Radius control to
+    17.5 nm (two borders: the pressure with the collar radius, Λ with the area): the area to 1e-10, the
+    tension within 0.01 pN/nm and the line load within 2 % (the quick bound) of the axisymmetric twin of
+    tension "area" (measured: −0.1606 against −0.1551 pN/nm and +1.13 %; with the far mesh 2 nm instead of
+    4: −0.1570 and +0.40 %, the error of the coarse far tube, where the clamped ends' boundary layers
+    now are). Pressure control at the pressure found (one border: Λ with the area) lands on the same
+    collar radius within 1e-3 nm. Stable, counting the area's row among the constraints (the mesh rows,
+    two per free node, + 1, + 1 for the radius border); with Λ = −2 pN/nm unstable."""
+    from solvers.axisym_neck import solve_radius
+    from solvers.newton import assemble_scalar
+    from studies import neck3d
+
+    cfg, model, start = ale_area_tube
+    model.restore(start)
+    assert model.residual_norm() < 1e-6
+    assert float(model.tension.value) == pytest.approx(SIGMA, abs=1e-4)
+    assert model.ring_radius() == pytest.approx(R, rel=5e-4)
+    drive_to(model, start, 17.5, 0.5)
+    radius = model.ring_radius()
+    assert radius == pytest.approx(17.5, abs=1e-6)
+    area = assemble_scalar(model.scalar_forms["area"])
+    assert abs(area - model.reference_area) <= 1e-10 * model.reference_area
+    twin = solve_radius(neck3d.axisym_setup(cfg), radius)
+    tension, load = float(model.tension.value), model.collar.line_load
+    print(f"17.5 nm: tension {tension:.6f} (twin {twin.edge_tension:.6f}) pN/nm, line load {load:.6f} "
+          f"(twin {twin.line_load:.6f}, {100 * (load / twin.line_load - 1):+.3f} %)")
+    assert tension == pytest.approx(twin.edge_tension, abs=1e-2)
+    assert load == pytest.approx(twin.line_load, rel=2e-2)
+    bordered = model.stability()
+    assert bordered.stable and bordered.expected % 2 == 0          # 2 per free node + area + radius
+    model.set_control("pressure")
+    again = model.solve_at(float(model.collar.pressure.value))
+    assert again.converged
+    assert model.ring_radius() == pytest.approx(radius, abs=1e-3)
+    inertia = model.stability()
+    assert inertia.stable and inertia.expected == bordered.expected - 1 and inertia.expected % 2 == 1
+    saved = float(model.tension.value)
+    model.tension.value = -2.0
+    try:
+        assert not model.stability().stable
+    finally:
+        model.tension.value = saved
+
+
+def test_short_fixed_area_tube_buckles_into_the_n2_pair():
+    """The study's short clamped tube (L = 40 nm, collar at mid-height; benchmarks/ale3d.md, "The study's
+    tube: area fixed"): with its area fixed the tension falls to −3.8 pN/nm within 1 nm of constriction,
+    and the round neck loses stability to the n = 2 ("crushed soda can") pair. Radius control: stable at a
+    collar radius of 19.125 nm with its softest mode n = 2 and θ > 0 (measured 4.99e-3 pN/nm³), unstable at
+    19.0 nm with two negative pivots beyond the constraints (the cos 2φ, sin 2φ pair) and the mode nearest
+    zero n = 2 with θ < 0 (measured −8.5e-4; the secant of θ puts the critical radius at 19.019 nm,
+    benchmarks/ale_stall/critical.py)."""
+    from solvers.continuation import StepRules, natural_parameter
+    from studies import neck3d
+
+    cfg = load_config("neck3d_tube_quick", ['fem.formulation="ale"', 'collar.direction="normal"',
+                                            'geometry.tension="area"', "geometry.tube_length=40",
+                                            "collar.position=20"])
+    model = neck3d.build_model(cfg)
+    assert model.solve_at(0.0).converged
+    model.accept()
+    model.set_control("radius")
+    verdicts = {}
+    for target in (19.125, 19.0):
+        for _ in natural_parameter(model, model.ring_radius(), target, StepRules(0.25, 1e-3, 0.25)):
+            pass
+        assert model.ring_radius() == pytest.approx(target, abs=1e-6)
+        inertia = model.stability()
+        mode, shape = model.lowest_mode(max_it=60)
+        verdicts[target] = (inertia, mode.value, shape["mode_number"], float(model.tension.value))
+    stable, theta, n, tension = verdicts[19.125]
+    assert stable.stable and theta > 0 and n == 2 and tension < -3.0
+    unstable, theta, n, _ = verdicts[19.0]
+    assert not unstable.stable and unstable.excess == 2 and unstable.zero == 0
+    assert theta < 0 and n == 2

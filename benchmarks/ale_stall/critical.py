@@ -1,0 +1,132 @@
+"""Where the round neck of the fixed-area ALE tube loses stability, with which mode, and the branch beyond.
+
+    .venv/bin/python benchmarks/ale_stall/critical.py [length=40] [hi=19.25] [lo=19.0] [bisect=6]
+        [amp=0.5] [end=17] [step=0.125] [set:KEY=VALUE ...]
+
+The quick tube (``neck3d_tube_quick``, ALE, normal collar, ``geometry.tension = "area"``: the study's
+clamped tube with its area fixed), of length ``length`` nm with the collar at mid-height. Radius control
+to ``hi`` (a stable state), then bisection in the collar radius between ``hi`` and ``lo`` (an unstable
+one) on the reduced tangent's verdict (negative pivots beyond the constraint rows, radius control):
+``bisect`` halvings. At both ends of the last bracket: line load, tension, bending energy and the
+eigenvalue θ nearest zero with its azimuthal number n (θ changes sign across the critical point).
+
+Branch switching: from the unstable end of the bracket, u ← u ± a φ (φ the lowest mode, scaled to a
+largest normal displacement ``amp`` nm), solved at the same collar radius, then radius control down to
+``end`` in steps of ``step``: per step the line load against the round path's (the axisymmetric twin at
+that collar radius), the ring's max/min radius and n = 2 amplitude, the verdict. Output: one line per
+state.
+"""
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+import numpy as np
+from mpi4py import MPI
+
+from constrict.config import load_config
+from solvers.continuation import ContinuationError, StepRules, natural_parameter
+from studies import neck3d
+
+args = dict(a.split("=", 1) for a in sys.argv[1:] if not a.startswith("set:"))
+extra = [a[4:] for a in sys.argv[1:] if a.startswith("set:")]
+length = float(args.get("length", 40))
+hi, lo = float(args.get("hi", 19.25)), float(args.get("lo", 19.0))
+halvings, amp = int(args.get("bisect", 6)), float(args.get("amp", 0.5))
+end, step = float(args.get("end", 17.0)), float(args.get("step", 0.125))
+cfg = load_config("neck3d_tube_quick", ['fem.formulation="ale"', 'collar.direction="normal"', 'geometry.tension="area"',
+                                        f"geometry.tube_length={length}", f"collar.position={length / 2}",
+                                        "control.stability=false", "fem.remesh_quality=0"] + extra)
+t0 = time.perf_counter()
+twin = neck3d.AxisymTwin.traced(cfg, max(end - 1.0, 1.0))
+model = neck3d.build_model(cfg)
+assert model.solve_at(0.0).converged
+model.accept()
+model.set_control("radius")
+print(f"unpinched: r_c {model.ring_radius():.6f} nm, tension {float(model.tension.value):.6f} pN/nm, "
+      f"{model.num_dofs} dofs, {time.perf_counter() - t0:.0f} s", flush=True)
+
+
+def go(target: float, dr: float = 0.25):
+    for _ in natural_parameter(model, model.ring_radius(), target, StepRules(dr, 1e-3, dr)):
+        pass
+
+
+def describe(label: str) -> dict:
+    inertia = model.stability()
+    mode, shape = model.lowest_mode(max_it=60)
+    rec = model.record(neck3d.NECK_WINDOW)
+    round_load = twin.line_load(rec["collar_radius_nm"])
+    print(f"{label}: r_c {rec['collar_radius_nm']:.5f} nm, line load {rec['line_load_pN_per_nm']:.5f} pN/nm "
+          f"(round path {round_load:.5f}, {100 * (rec['line_load_pN_per_nm'] / round_load - 1):+.2f} %), tension "
+          f"{rec['tension_pN_per_nm']:.4f} pN/nm, bending {rec['bending_energy_pNnm']:.2f} pN·nm, ring "
+          f"{rec['ring_min_radius_nm']:.4f}–{rec['ring_max_radius_nm']:.4f} nm (n=2 amplitude "
+          f"{rec['mode2_amplitude']:.2e}), {inertia.verdict} (excess {inertia.excess}), θ {mode.value:.4e} "
+          f"pN/nm³ n = {shape['mode_number']} (normal fraction {shape['normal_fraction']:.2f}), "
+          f"t {time.perf_counter() - t0:.0f} s", flush=True)
+    return {"inertia": inertia, "mode": mode, "shape": shape, "record": rec}
+
+
+go(hi)
+upper = describe("stable end")
+assert upper["inertia"].stable, "the upper radius must be stable"
+upper_state = model.save()
+lower_state = None
+a, b = hi, lo
+for k in range(halvings + 1):
+    mid = b if k == 0 else 0.5 * (a + b)
+    model.restore(upper_state)
+    model.accept()
+    try:
+        go(mid, dr=max(abs(a - mid), 1e-3))
+    except ContinuationError as exc:       # near the critical point the Jacobian is nearly singular
+        print(f"bisection {k}: no state at {mid:.5f} nm ({exc}); the bracket stays", flush=True)
+        break
+    out = describe(f"bisection {k}")
+    if out["inertia"].stable:
+        a, upper_state, upper = mid, model.save(), out
+    else:
+        b, lower_state, lower = mid, model.save(), out
+if lower_state is None:
+    sys.exit("no unstable state in the bracket")
+# the test function θ (the eigenvalue nearest zero) driven to zero: its secant across the bracket
+t_hi, t_lo = upper["mode"].value, lower["mode"].value
+w = t_hi / (t_hi - t_lo)
+critical = {key: (1 - w) * upper["record"][key] + w * lower["record"][key]
+            for key in ("collar_radius_nm", "line_load_pN_per_nm", "tension_pN_per_nm", "bending_energy_pNnm",
+                        "constriction_nm")}
+print(f"critical collar radius in [{b:.5f}, {a:.5f}] nm (verdict), {critical['collar_radius_nm']:.5f} nm by the secant "
+      f"of θ ({t_hi:.3e} → {t_lo:.3e} pN/nm³); there line load {critical['line_load_pN_per_nm']:.5f} pN/nm, tension "
+      f"{critical['tension_pN_per_nm']:.4f} pN/nm, bending energy {critical['bending_energy_pNnm']:.2f} pN·nm, "
+      f"constriction {critical['constriction_nm']:.4f} nm; mode n = {lower['shape']['mode_number']} at the unstable end "
+      f"({upper['shape']['mode_number']} at the stable one)", flush=True)
+
+# branch switching from the unstable end, along the lowest mode, both signs
+model.restore(lower_state)
+model.accept()
+model.stability()
+mode, shape = model.lowest_mode(max_it=80)
+phi = mode.vector.array_r.copy()
+owned = len(phi)
+n_nodes = model.N.x.array.reshape(-1, 3)
+normal_part = np.abs(np.sum(phi.reshape(-1, 3) * n_nodes[: owned // 3], axis=1))
+scale = amp / model.comm.allreduce(float(normal_part.max()), op=MPI.MAX)
+for sign in (+1.0, -1.0):
+    model.restore(lower_state)
+    model.w.x.array[:owned] += sign * scale * phi
+    model.w.x.scatter_forward()
+    result = model.solve_at(b)
+    print(f"branch {sign:+.0f}: solve at {b:.5f} nm from the perturbed state: converged {result.converged} "
+          f"({result.iterations} its)", flush=True)
+    if not result.converged:
+        continue
+    model.accept()
+    describe(f"branch {sign:+.0f}")
+    r = b
+    try:
+        for st in natural_parameter(model, r, end, StepRules(step, 1e-3, step)):
+            describe(f"branch {sign:+.0f} step")
+    except ContinuationError as exc:
+        print(f"branch {sign:+.0f} stopped: {exc}", flush=True)
+    break                                    # one sign is enough: the pair's other sign is the same shape turned
