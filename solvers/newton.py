@@ -175,6 +175,17 @@ class NewtonSolver:
         for term in self.nodal:
             term.add_jacobian(A)
 
+    def reset_linear_solver(self):
+        """Drop the factorization (and MUMPS's analysis) of the linear solver: the next solve factors afresh.
+
+        Called after every failed solve, so that a factorization that failed (a null pivot, a MUMPS
+        error) cannot carry its state into the next attempt. Why: once, on the fixed-area tube near its
+        bifurcation (collar radius 19.25 nm), after one failed step every shorter one failed too, down to
+        0.0015 nm ("linear solve failed (-11)"); a rerun of the same command did not fail at all, so
+        whether the failed factorization was the cause is not shown. The cost: one symbolic analysis
+        after a failure."""
+        self.snes.getKSP().reset()
+
     def solve(self) -> NewtonResult:
         """Solve from the current value of ``w``; ``w`` holds the last iterate afterwards."""
         compat.petsc_vec(self.w).copy(self._x)
@@ -183,12 +194,15 @@ class NewtonSolver:
                 self.snes.solve(None, self._x)
             except PETSc.Error as exc:           # e.g. MUMPS: a singular or failed factorization
                 self._sync(self._x)
+                self.reset_linear_solver()
                 return NewtonResult(False, self.snes.getIterationNumber(), -3, math.nan,
                                     failure=f"Newton: linear solve failed (PETSc error {exc.ierr})")
         self._sync(self._x)
         reason = self.snes.getConvergedReason()
         result = NewtonResult(reason > 0, self.snes.getIterationNumber(), reason,
                               self.snes.getFunctionNorm())
+        if not result.converged:
+            self.reset_linear_solver()
         log.debug("%s: %s after %d iterations, |F| = %.3e", self.prefix, result.reason_name,
                   result.iterations, result.residual_norm)
         return result
@@ -294,6 +308,12 @@ class BorderedNewton:
         return np.array(values), grads
 
     def solve(self) -> NewtonResult:
+        result = self._solve()
+        if not result.converged:
+            self.newton.reset_linear_solver()      # a failed factorization must not poison the next solve
+        return result
+
+    def _solve(self) -> NewtonResult:
         nt = self.newton
         x = compat.petsc_vec(nt.w)
         ksp = nt.snes.getKSP()

@@ -1,7 +1,7 @@
-"""Where the round neck of the fixed-area ALE tube loses stability, with which mode, and the branch beyond.
+"""Where the round neck of the fixed-area ALE tube loses stability, and with which mode.
 
     .venv/bin/python benchmarks/ale_stall/critical.py [length=40] [hi=19.25] [lo=19.0] [bisect=6]
-        [amp=0.5] [end=17] [step=0.125] [set:KEY=VALUE ...]
+        [twin_min=15] [set:KEY=VALUE ...]
 
 The quick tube (``neck3d_tube_quick``, ALE, normal collar, ``geometry.tension = "area"``: the study's
 clamped tube with its area fixed), of length ``length`` nm with the collar at mid-height. Radius control
@@ -10,11 +10,8 @@ one) on the reduced tangent's verdict (negative pivots beyond the constraint row
 ``bisect`` halvings. At both ends of the last bracket: line load, tension, bending energy and the
 eigenvalue θ nearest zero with its azimuthal number n (θ changes sign across the critical point).
 
-Branch switching: from the unstable end of the bracket, u ← u ± a φ (φ the lowest mode, scaled to a
-largest normal displacement ``amp`` nm), solved at the same collar radius, then radius control down to
-``end`` in steps of ``step``: per step the line load against the round path's (the axisymmetric twin at
-that collar radius), the ring's max/min radius and n = 2 amplitude, the verdict. Output: one line per
-state.
+The buckled branch is not followed here (benchmarks/ale3d.md, "The study's tube: area fixed", says what
+was tried).
 """
 import sys
 import time
@@ -22,8 +19,6 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-import numpy as np
-from mpi4py import MPI
 
 from constrict.config import load_config
 from solvers.continuation import ContinuationError, StepRules, natural_parameter
@@ -33,13 +28,12 @@ args = dict(a.split("=", 1) for a in sys.argv[1:] if not a.startswith("set:"))
 extra = [a[4:] for a in sys.argv[1:] if a.startswith("set:")]
 length = float(args.get("length", 40))
 hi, lo = float(args.get("hi", 19.25)), float(args.get("lo", 19.0))
-halvings, amp = int(args.get("bisect", 6)), float(args.get("amp", 0.5))
-end, step = float(args.get("end", 17.0)), float(args.get("step", 0.125))
+halvings = int(args.get("bisect", 6))
 cfg = load_config("neck3d_tube_quick", ['fem.formulation="ale"', 'collar.direction="normal"', 'geometry.tension="area"',
                                         f"geometry.tube_length={length}", f"collar.position={length / 2}",
                                         "control.stability=false", "fem.remesh_quality=0"] + extra)
 t0 = time.perf_counter()
-twin = neck3d.AxisymTwin.traced(cfg, max(end - 1.0, 1.0))
+twin = neck3d.AxisymTwin.traced(cfg, float(args.get("twin_min", 15.0)))
 model = neck3d.build_model(cfg)
 assert model.solve_at(0.0).converged
 model.accept()
@@ -101,32 +95,3 @@ print(f"critical collar radius in [{b:.5f}, {a:.5f}] nm (verdict), {critical['co
       f"{critical['tension_pN_per_nm']:.4f} pN/nm, bending energy {critical['bending_energy_pNnm']:.2f} pN·nm, "
       f"constriction {critical['constriction_nm']:.4f} nm; mode n = {lower['shape']['mode_number']} at the unstable end "
       f"({upper['shape']['mode_number']} at the stable one)", flush=True)
-
-# branch switching from the unstable end, along the lowest mode, both signs
-model.restore(lower_state)
-model.accept()
-model.stability()
-mode, shape = model.lowest_mode(max_it=80)
-phi = mode.vector.array_r.copy()
-owned = len(phi)
-n_nodes = model.N.x.array.reshape(-1, 3)
-normal_part = np.abs(np.sum(phi.reshape(-1, 3) * n_nodes[: owned // 3], axis=1))
-scale = amp / model.comm.allreduce(float(normal_part.max()), op=MPI.MAX)
-for sign in (+1.0, -1.0):
-    model.restore(lower_state)
-    model.w.x.array[:owned] += sign * scale * phi
-    model.w.x.scatter_forward()
-    result = model.solve_at(b)
-    print(f"branch {sign:+.0f}: solve at {b:.5f} nm from the perturbed state: converged {result.converged} "
-          f"({result.iterations} its)", flush=True)
-    if not result.converged:
-        continue
-    model.accept()
-    describe(f"branch {sign:+.0f}")
-    r = b
-    try:
-        for st in natural_parameter(model, r, end, StepRules(step, 1e-3, step)):
-            describe(f"branch {sign:+.0f} step")
-    except ContinuationError as exc:
-        print(f"branch {sign:+.0f} stopped: {exc}", flush=True)
-    break                                    # one sign is enough: the pair's other sign is the same shape turned
