@@ -87,8 +87,9 @@ only the total area of the shape (the material flows to any area-preserving para
 tangential balance ∇_s λ = 0 makes λ uniform. Squeezing that tube leaves it area to spare: its tension
 falls below zero and its ends are pushed apart (the axisymmetric twin: λ = −0.16 pN/nm and an axial force
 of +0.6 pN at a collar radius of 17.4 nm, −44 pN at 12.8 nm, from +0.2 and +50 pN unpinched), so it can
-buckle as a clamped column would. The stability tangent then holds the area's gradient as one more
-constraint row (:meth:`AleShellModel.constraint_rows`).
+buckle: the study's 40 nm tube does, into the n = 2 pair, at a collar radius of 19.02 nm, while the 100 nm
+one stays round to 6 nm (benchmarks/ale3d.md, "The study's tube: area fixed"). The stability tangent then
+holds the area's gradient as one more constraint row (:meth:`AleShellModel.constraint_rows`).
 
 The collar ring's nodes follow a rule too (:class:`RingRule`: at the collar's height z_c): radius
 control holds their mean radius, and the band acts at the current height, so the ring must stay
