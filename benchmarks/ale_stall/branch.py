@@ -13,6 +13,10 @@ an equilibrium: where μ changes sign the sweep stops, and the state at the smal
 without the push (plain radius control) to land on the branch. Then radius control along it to ``end``:
 per state the line load against the round path's (the axisymmetric twin at the same collar radius), the
 ring's min/max radius and n = 2 amplitude, the verdict with the radius held. One line per state.
+
+Status (2026-12-17): it does not work yet. Its first amplitude step fails ("linear solve failed (-11)") at
+19.0 nm for da = 0.1 and 0.02 (benchmarks/ale3d.md, "The study's tube: area fixed"). It is kept as the
+starting point, not as a result.
 """
 import sys
 import time
