@@ -23,6 +23,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import numpy as np
 import ufl
 import dolfinx.fem as fem
@@ -35,6 +36,7 @@ from constrict.config import load_config
 from solvers.continuation import ContinuationError, StepRules, natural_parameter
 from solvers.newton import Border, BorderedNewton
 from studies import neck3d
+from report import describe_state
 
 args = dict(a.split("=", 1) for a in sys.argv[1:] if not a.startswith("set:"))
 extra = [a[4:] for a in sys.argv[1:] if a.startswith("set:")]
@@ -58,17 +60,8 @@ comm = model.comm
 
 
 def describe(label: str):
-    inertia = model.stability()
-    mode, shape = model.lowest_mode(max_it=60)
-    rec = model.record(neck3d.NECK_WINDOW)
-    round_load = twin.line_load(rec["collar_radius_nm"])
-    print(f"{label}: r_c {rec['collar_radius_nm']:.5f} nm, line load {rec['line_load_pN_per_nm']:.5f} pN/nm (round "
-          f"path {round_load:.5f}, {100 * (rec['line_load_pN_per_nm'] / round_load - 1):+.2f} %), tension "
-          f"{rec['tension_pN_per_nm']:.4f} pN/nm, bending {rec['bending_energy_pNnm']:.2f} pN·nm, ring "
-          f"{rec['ring_min_radius_nm']:.4f}–{rec['ring_max_radius_nm']:.4f} nm (n=2 amplitude "
-          f"{rec['mode2_amplitude']:.2e}), {inertia.verdict} (excess {inertia.excess}), θ {mode.value:.4e} pN/nm³ "
-          f"n = {shape['mode_number']}, t {time.perf_counter() - t0:.0f} s", flush=True)
-    return mode, shape
+    out = describe_state(model, twin, label, t0)
+    return out["mode"], out["shape"]
 
 
 mode, _ = describe("round")

@@ -28,3 +28,22 @@ def print_modes(model, count: int):
     for m in modes:
         print(f"    {m['theta']:+.4e}  n={m['mode_number']}  {m['normal_fraction']:.2f}  z={m['axial_centre_nm']:.1f}",
               flush=True)
+
+
+def describe_state(model, twin, label: str, start: float) -> dict:
+    """One line on the model's state under its control: collar radius, line load against the round path's
+    (``twin``: :class:`studies.neck3d.AxisymTwin` at the same collar radius), tension, bending energy, the
+    ring's min/max radius and n = 2 amplitude, the verdict and the eigenvalue nearest zero with its n;
+    ``start``: the run's perf_counter origin. Returns the inertia, mode, shape and record."""
+    inertia = model.stability()
+    mode, shape = model.lowest_mode(max_it=60)
+    rec = model.record(neck3d.NECK_WINDOW)
+    round_load = twin.line_load(rec["collar_radius_nm"])
+    print(f"{label}: r_c {rec['collar_radius_nm']:.5f} nm, line load {rec['line_load_pN_per_nm']:.5f} pN/nm "
+          f"(round path {round_load:.5f}, {100 * (rec['line_load_pN_per_nm'] / round_load - 1):+.2f} %), tension "
+          f"{rec['tension_pN_per_nm']:.4f} pN/nm, bending {rec['bending_energy_pNnm']:.2f} pN·nm, ring "
+          f"{rec['ring_min_radius_nm']:.4f}–{rec['ring_max_radius_nm']:.4f} nm (n=2 amplitude "
+          f"{rec['mode2_amplitude']:.2e}), {inertia.verdict} (excess {inertia.excess}), θ {mode.value:.4e} "
+          f"pN/nm³ n = {shape['mode_number']} (normal fraction {shape['normal_fraction']:.2f}), "
+          f"t {time.perf_counter() - start:.0f} s", flush=True)
+    return {"inertia": inertia, "mode": mode, "shape": shape, "record": rec}
