@@ -666,20 +666,23 @@ class ShellModel:
         mode = self._inertia.lowest_mode(self._mass, border, start=self._mode_start, **kwargs)
         return mode, self._mode_shape(mode.vector)
 
-    def softest_modes(self, count: int = 6, target: float = -1e-6) -> list:
+    def softest_modes(self, count: int = 6, target: float = -1e-6, vectors: bool = False) -> list:
         """The ``count`` eigenpairs of the stability tangent (last :meth:`stability`; pressure-control
         spectrum) nearest ``target`` with the normal mass (:meth:`lowest_mode`), each as a dict:
         θ (pN/nm³), the dominant azimuthal number n at the ring and its Fourier shares, the normal
         fraction, and the axial centre z̄ (nm) of the mode's normal motion (where along the
-        surface it lives). SLEPc shift-invert (:meth:`solvers.stability.InertiaCheck.eigenpairs`)."""
+        surface it lives). SLEPc shift-invert (:meth:`solvers.stability.InertiaCheck.eigenpairs`). With
+        ``vectors`` each dict also holds the mode itself ("vector", a PETSc Vec of the unknowns: the
+        caller destroys it)."""
         if self._inertia is None:
             raise RuntimeError("softest_modes needs a stability() first (its tangent)")
         self._assemble_mass()
         out = []
         for value, vec in self._inertia.eigenpairs(self._mass, count, target):
             shape = self._mode_shape(vec)
-            vec.destroy()
-            out.append({"theta": value, **shape})
+            out.append({"theta": value, **shape, **({"vector": vec} if vectors else {})})
+            if not vectors:
+                vec.destroy()
         return out
 
     def _assemble_mass(self):

@@ -174,20 +174,26 @@ class AxisymTwin:
         setup = axisym_setup(cfg)
         return cls(setup, trace_constriction(setup, radius_min, points=points, tol=tol).states, tol)
 
-    def line_load(self, radius: float) -> float:
-        """The line load (pN/nm) at collar radius ``radius`` (nm); nan outside the traced radii or where the
-        solve fails."""
+    def state(self, radius: float):
+        """The axisymmetric state (:class:`solvers.axisym_neck.NeckState`) at collar radius ``radius`` (nm);
+        None outside the traced radii or where the solve fails."""
         import numpy as np
 
         from solvers.axisym_neck import NeckSolveError, solve_radius
 
         if not len(self.states) or not (self.radii.min() <= radius <= self.radii.max()):
-            return math.nan
+            return None
         guess = self.states[int(np.argmin(np.abs(self.radii - radius)))]
         try:
-            return solve_radius(self.setup, radius, guess=guess, tol=self.tol).line_load
+            return solve_radius(self.setup, radius, guess=guess, tol=self.tol)
         except NeckSolveError:
-            return math.nan
+            return None
+
+    def line_load(self, radius: float) -> float:
+        """The line load (pN/nm) at collar radius ``radius`` (nm); nan outside the traced radii or where the
+        solve fails."""
+        state = self.state(radius)
+        return math.nan if state is None else state.line_load
 
 
 def run(cfg, run) -> dict:

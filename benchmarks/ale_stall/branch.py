@@ -14,9 +14,12 @@ without the push (plain radius control) to land on the branch. Then radius contr
 per state the line load against the round path's (the axisymmetric twin at the same collar radius), the
 ring's min/max radius and n = 2 amplitude, the verdict with the radius held. One line per state.
 
-Status (2026-12-17): it does not work yet. Its first amplitude step fails ("linear solve failed (-11)") at
-19.0 nm for da = 0.1 and 0.02 (benchmarks/ale3d.md, "The study's tube: area fixed"). It is kept as the
-starting point, not as a result.
+Status (2026-12-17): it does not work, and benchmarks/ale_stall/relax_branch.py (viscous relaxation,
+solvers/relaxation.py) replaces it. Its first amplitude step fails at 19.0 nm ("linear solve failed
+(-11)": MUMPS INFOG(1) = −9, and −10 with ICNTL(14) = 1000) because the first bordered update is
+enormous (‖F‖ 3 → 1.5e10): the bordered solves' J⁻¹G peak at 5e2 nm of *tangential* motion at one node
+10 nm from the collar, 30× their normal part, a near-null mode of the harmonic mesh equation's Jacobian
+(benchmarks/ale3d.md, "The buckled branch"). Kept as the record of that attempt, not as a result.
 """
 import sys
 import time

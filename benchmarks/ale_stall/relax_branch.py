@@ -1,0 +1,140 @@
+"""The buckled branch of the fixed-area ALE tube, entered by viscous relaxation (solvers/relaxation.py).
+
+    .venv/bin/python benchmarks/ale_stall/relax_branch.py [length=40] [radius=18.5] [seed=0.2] [sign=1] [friction=4]
+        [end=17] [step=0.125] [quality=0.3] [out=branch.csv] [set:KEY=VALUE ...]
+
+The quick tube (ALE, normal collar, ``geometry.tension = "area"``, ``fem.mesh_equation = "normal"``) of
+length ``length`` nm, the round path by radius control to about ``radius`` (whole steps of 0.25 nm), past its critical point
+(benchmarks/ale_stall/critical.py). There the most negative mode φ (scaled to a largest normal displacement
+of 1 nm) is added to the round state, ``sign``·``seed``·φ, and the viscous flow under radius control (the
+collar radius and the area held; solvers/relaxation.py, its friction starting at ``friction``·|θ|, θ the
+round state's eigenvalue nearest zero) relaxes the state to a stable equilibrium. Then radius control along
+that branch to ``end`` in steps of ``step``, remeshed (solvers/remesh.py, the field moved as it is) when
+the least element quality falls below ``quality`` or the steps fail. Per state one line: line load against the round path's (the
+axisymmetric twin at the same collar radius), tension, bending energy, the ring's min/max radius and n = 2
+amplitude, the verdict and the eigenvalue nearest zero with its n; then the round path's line load and
+bending energy at the same pinch radius (the neck's least distance from the axis: the constriction), and a
+row of ``out`` (CSV). The mesh equation is "normal" (the nodes move along the normal): with "harmonic"
+the round path cannot pass 19.0 nm (benchmarks/ale3d.md, "The buckled branch").
+"""
+import csv
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import numpy as np
+from mpi4py import MPI
+
+from constrict.config import load_config
+from solvers.continuation import ContinuationError, StepRules, natural_parameter
+from solvers.relaxation import RelaxationRules, relax
+from solvers.remesh import RemeshingPath, remesh
+from studies import neck3d
+from report import describe_state
+
+args = dict(a.split("=", 1) for a in sys.argv[1:] if not a.startswith("set:"))
+extra = [a[4:] for a in sys.argv[1:] if a.startswith("set:")]
+length, radius = float(args.get("length", 40)), float(args.get("radius", 18.5))
+seed, sign = float(args.get("seed", 0.2)), float(args.get("sign", 1.0))
+friction = float(args.get("friction", 4.0))
+end, step = float(args.get("end", 17.0)), float(args.get("step", 0.125))
+out_path = args.get("out", "")
+quality = float(args.get("quality", 0.3))
+cfg = load_config("neck3d_tube_quick", ['fem.formulation="ale"', 'collar.direction="normal"', 'geometry.tension="area"',
+                                        f"geometry.tube_length={length}", f"collar.position={length / 2}",
+                                        'fem.mesh_equation="normal"', "control.stability=false"] + extra)
+t0 = time.perf_counter()
+twin = neck3d.AxisymTwin.traced(cfg, 2.0)
+model = neck3d.build_model(cfg)
+assert model.solve_at(0.0).converged
+model.accept()
+model.set_control("radius")
+start = model.ring_radius()
+radius = start - round((start - radius) / 0.25) * 0.25      # whole steps of 0.25 nm: no tiny last step
+for _ in natural_parameter(model, start, radius, StepRules(0.25, 1e-3, 0.25)):
+    pass
+comm = model.comm
+rows = []
+
+
+def describe(label: str):
+    """describe_state, then the round path at the same pinch radius, and a CSV row."""
+    out = describe_state(model, twin, label, t0)
+    rec = out["record"]
+    same_pinch = twin.state(rec["pinch_radius_nm"])
+    round_load = same_pinch.line_load if same_pinch else float("nan")
+    round_bending = same_pinch.bending_energy if same_pinch else float("nan")
+    same_collar = twin.state(rec["collar_radius_nm"])
+    print(f"  pinch radius {rec['pinch_radius_nm']:.4f} nm (constriction {rec['constriction_nm']:.3f} nm): round path "
+          f"there {round_load:.5f} pN/nm, bending {round_bending:.2f} pN·nm; 3D/round line load "
+          f"{rec['line_load_pN_per_nm'] / round_load:.4f}, bending {rec['bending_energy_pNnm'] / round_bending:.4f}; "
+          f"round bending at the same collar radius {same_collar.bending_energy if same_collar else float('nan'):.2f}; "
+          f"element quality {rec['min_element_quality']:.3f}",
+          flush=True)
+    rows.append({"label": label, "verdict": out["inertia"].verdict, "excess": out["inertia"].excess,
+                 "theta_pN_per_nm3": out["mode"].value, "mode_n": out["shape"]["mode_number"],
+                 **{k: rec[k] for k in ("collar_radius_nm", "pinch_radius_nm", "constriction_nm", "line_load_pN_per_nm",
+                                        "pressure_pN_per_nm2", "tension_pN_per_nm", "bending_energy_pNnm",
+                                        "ring_min_radius_nm", "ring_max_radius_nm", "mode2_amplitude")},
+                 "round_line_load_same_collar": twin.line_load(rec["collar_radius_nm"]),
+                 "round_line_load_same_pinch": round_load, "round_bending_same_pinch": round_bending})
+    if out_path and comm.rank == 0:
+        with open(out_path, "w", newline="") as fh:
+            writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
+            writer.writeheader()
+            writer.writerows(rows)
+    return out
+
+
+out = describe("round")
+modes = model.softest_modes(4, target=-0.05, vectors=True)
+for m in modes:
+    print(f"  mode θ {m['theta']:+.4e} pN/nm³, n = {m['mode_number']}, normal fraction {m['normal_fraction']:.2f}")
+seed_mode = min(modes, key=lambda m: m["theta"])
+if seed_mode["theta"] >= 0:
+    sys.exit("no unstable mode at the round state: nothing to relax from")
+owned = seed_mode["vector"].getLocalSize()
+phi = seed_mode["vector"].array_r.copy()
+for m in modes:
+    m["vector"].destroy()
+phi[model.fixed_dofs[model.fixed_dofs < owned]] = 0.0
+normal = np.abs(np.sum(phi.reshape(-1, 3) * model.N.x.array.reshape(-1, 3)[: owned // 3], axis=1))
+phi /= comm.allreduce(float(normal.max()), op=MPI.MAX)
+model.w.x.array[:owned] += sign * seed * phi
+model.w.x.scatter_forward()
+
+
+def progress(entry):
+    print(f"  flow step {entry['step']}: friction {entry['friction_pN_per_nm3']:.3g} pN/nm³, {entry['iterations']} its, "
+          f"moved {entry['step_motion_nm']:.3e} nm (travel {entry['travel_nm']:.3f}), pressure "
+          f"{entry['pressure_pN_per_nm2']:.5f} pN/nm², t {time.perf_counter() - t0:.0f} s", flush=True)
+
+
+result = relax(model, RelaxationRules(initial=friction * abs(seed_mode['theta'])), progress=progress)
+print(f"relaxation: {'converged' if result.converged else 'FAILED: ' + result.reason} after {result.steps} steps, "
+      f"largest normal motion {result.travel:.3f} nm", flush=True)
+if not result.converged:
+    sys.exit(1)
+describe("buckled")
+size, f = neck3d._size_of_distance(cfg), cfg.fem
+
+
+def on_remesh(old, new):
+    global model
+    model = new
+    info = path.remeshes[-1]
+    print(f"remesh {len(path.remeshes)} at {info['load']:.4f} nm ({info['why']}): {info['old_dofs']} -> {info['dofs']} "
+          f"dofs, quality {new.element_quality()['min_element_quality']:.3f}", flush=True)
+
+
+path = RemeshingPath(model, lambda current: remesh(current, size, f.neck_elements_around, "field",
+                                                   slaved_midedges=f.remesh_slaved_midedges,
+                                                   mesh_equation=f.remesh_mesh_equation)[0],
+                     lambda current: current.element_quality()["min_element_quality"] < quality, on_remesh)
+try:
+    for _ in path.steps(model.target_radius, end, StepRules(step, 1e-3, step)):
+        describe("buckled step")
+except ContinuationError as exc:
+    print(f"the branch stopped: {exc}", flush=True)
