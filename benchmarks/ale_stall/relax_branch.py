@@ -4,18 +4,20 @@
         [end=17] [step=0.125] [quality=0.3] [out=branch.csv] [set:KEY=VALUE ...]
 
 The quick tube (ALE, normal collar, ``geometry.tension = "area"``, ``fem.mesh_equation = "normal"``) of
-length ``length`` nm, the round path by radius control to about ``radius`` (whole steps of 0.25 nm), past its critical point
-(benchmarks/ale_stall/critical.py). There the most negative mode φ (scaled to a largest normal displacement
-of 1 nm) is added to the round state, ``sign``·``seed``·φ, and the viscous flow under radius control (the
-collar radius and the area held; solvers/relaxation.py, its friction starting at ``friction``·|θ|, θ the
-round state's eigenvalue nearest zero) relaxes the state to a stable equilibrium. Then radius control along
-that branch to ``end`` in steps of ``step``, remeshed (solvers/remesh.py, the field moved as it is) when
-the least element quality falls below ``quality`` or the steps fail. Per state one line: line load against the round path's (the
-axisymmetric twin at the same collar radius), tension, bending energy, the ring's min/max radius and n = 2
-amplitude, the verdict and the eigenvalue nearest zero with its n; then the round path's line load and
-bending energy at the same pinch radius (the neck's least distance from the axis: the constriction), and a
-row of ``out`` (CSV). The mesh equation is "normal" (the nodes move along the normal): with "harmonic"
-the round path cannot pass 19.0 nm (benchmarks/ale3d.md, "The buckled branch").
+length ``length`` nm, the round path by radius control to about ``radius`` (whole steps of 0.25 nm), past
+its critical point (benchmarks/ale_stall/critical.py). There the most negative mode φ (θ < 0, scaled to a
+largest normal displacement of 1 nm) is added to the round state, ``sign``·``seed``·φ, and the viscous
+flow under radius control (the collar radius and the area held; solvers/relaxation.py, its friction
+starting at ``friction``·|θ|) relaxes the state to a stable equilibrium. Then radius control along that
+branch to ``end`` in steps of ``step``, remeshed (solvers/remesh.py, the field moved as it is) when the
+least element quality falls below ``quality`` or the steps fail.
+
+Per state one line: line load against the round path's (the axisymmetric twin at the same collar radius),
+tension, bending energy, the ring's min/max radius and n = 2 amplitude, the verdict and the eigenvalue
+nearest zero with its n; then the round path's line load and bending energy at the same pinch radius (the
+neck's least distance from the axis: the constriction), the element quality, and a row of ``out`` (CSV).
+The mesh equation is "normal" (the nodes move along the normal): with "harmonic" the round path cannot
+pass 19.0 nm (benchmarks/ale3d.md, "The buckled branch").
 """
 import csv
 import sys
