@@ -241,3 +241,36 @@ def test_line_load_matches_the_axisymmetric_model(quick_tube):
         assert rec["line_load_pN_per_nm"] == pytest.approx(axi, rel=0.02), (target, rec["line_load_pN_per_nm"], axi)
         assert rec["line_load_pN_per_nm"] > axi      # the 3D model is stiffer on this mesh (not by chance)
         assert max(rec[f"mode{n}_amplitude"] for n in range(1, 7)) < 5e-4
+
+
+@pytest.mark.slow       # 100 s of flow on the Lagrangian shell (the default suite is long already)
+def test_viscous_relaxation_returns_a_perturbed_stable_tube_to_its_equilibrium(quick_tube):
+    """solvers/relaxation.py on a state of known answer: the unpinched tube is a stable equilibrium, so the
+    viscous flow from it perturbed by an n = 2 bulge (0.3 nm, zero at the clamped ends) must end where it
+    started: the frictionless solve converges, the state is stable, the collar ring is round again (n = 2
+    amplitude back below 5e-4) and the cylinder's: collar radius within 0.1 % of R, as the unpinched state
+    (measured 19.9985 nm after the flow, 19.9886 before it: each step moves the shear stabilisation's
+    reference, as the relaxation passes do, so less of its bias is left). The friction term's Jacobian
+    is exact, so each implicit step converges in few Newton iterations (at most 6 asserted)."""
+    from solvers.relaxation import RelaxationRules, relax
+
+    cfg, model, start = quick_tube
+    model.restore(start)
+    model.set_control("pressure")
+    model.accept()
+    X = model.X0.x.array.reshape(-1, 3)
+    angle = np.arctan2(X[:, 1], X[:, 0])
+    bulge = 0.3 * np.cos(2 * angle) * np.sin(math.pi * X[:, 2] / cfg.geometry.tube_length)
+    radial = np.stack([np.cos(angle), np.sin(angle), np.zeros_like(angle)], axis=1)
+    model.w.x.array[model.map_u] += (bulge[:, None] * radial).ravel()
+    model.w.x.array[model.fixed_dofs] = start[0][model.fixed_dofs]
+    perturbed = model.record()
+    assert perturbed["mode2_amplitude"] > 5e-3
+    result = relax(model, RelaxationRules(initial=1e-2), stable=False)
+    assert result.converged, result.reason
+    assert max(entry["iterations"] for entry in result.history) <= 6
+    after = model.record()
+    assert model.stability().stable
+    assert after["mode2_amplitude"] < 5e-4
+    assert after["collar_radius_nm"] == pytest.approx(cfg.geometry.radius, rel=1e-3)
+    model.restore(start)

@@ -1,7 +1,7 @@
 """The buckled branch of the fixed-area ALE tube, entered by viscous relaxation (solvers/relaxation.py).
 
     .venv/bin/python benchmarks/ale_stall/relax_branch.py [length=40] [radius=18.5] [seed=0.2] [sign=1] [friction=4]
-        [end=17] [step=0.125] [quality=0.3] [out=branch.csv] [set:KEY=VALUE ...]
+        [end=17] [step=0.125] [quality=0.3] [stay_stable=1] [out=branch.csv] [set:KEY=VALUE ...]
 
 The quick tube (ALE, normal collar, ``geometry.tension = "area"``, ``fem.mesh_equation = "normal"``) of
 length ``length`` nm, the round path by radius control to about ``radius`` (whole steps of 0.25 nm), past
@@ -9,13 +9,16 @@ its critical point (benchmarks/ale_stall/critical.py). There the most negative m
 largest normal displacement of 1 nm) is added to the round state, ``sign``·``seed``·φ, and the viscous
 flow under radius control (the collar radius and the area held; solvers/relaxation.py, its friction
 starting at ``friction``·|θ|) relaxes the state to a stable equilibrium. Then radius control along that
-branch to ``end`` in steps of ``step``, remeshed (solvers/remesh.py, the field moved as it is) when the
-least element quality falls below ``quality`` or the steps fail.
+branch to ``end`` in steps of ``step`` (halved after a failure), remeshed (solvers/remesh.py, the field
+moved as it is) when the least element quality falls below ``quality`` or a step fails. With
+``stay_stable`` a state the step finds unstable is relaxed in the same way (seeded by its most negative
+mode): the path a slowly squeezed neck takes, through every further loss of stability.
 
 Per state one line: line load against the round path's (the axisymmetric twin at the same collar radius),
 tension, bending energy, the ring's min/max radius and n = 2 amplitude, the verdict and the eigenvalue
 nearest zero with its n; then the round path's line load and bending energy at the same pinch radius (the
-neck's least distance from the axis: the constriction), the element quality, and a row of ``out`` (CSV).
+neck's least distance from the axis: the constriction), the element quality, and a row of ``out`` (CSV;
+the collar ring's nodes, sorted by angle, in ``out`` with the suffix .rings.npz, one array per row).
 The mesh equation is "normal" (the nodes move along the normal): with "harmonic" the round path cannot
 pass 19.0 nm (benchmarks/ale3d.md, "The buckled branch").
 """
@@ -30,9 +33,9 @@ import numpy as np
 from mpi4py import MPI
 
 from constrict.config import load_config
-from solvers.continuation import ContinuationError, StepRules, natural_parameter
+from solvers.continuation import StepRules, natural_parameter
 from solvers.relaxation import RelaxationRules, relax
-from solvers.remesh import RemeshingPath, remesh
+from solvers.remesh import remesh, settle
 from studies import neck3d
 from report import describe_state
 
@@ -44,6 +47,7 @@ friction = float(args.get("friction", 4.0))
 end, step = float(args.get("end", 17.0)), float(args.get("step", 0.125))
 out_path = args.get("out", "")
 quality = float(args.get("quality", 0.3))
+stay_stable = args.get("stay_stable", "1") == "1"
 cfg = load_config("neck3d_tube_quick", ['fem.formulation="ale"', 'collar.direction="normal"', 'geometry.tension="area"',
                                         f"geometry.tube_length={length}", f"collar.position={length / 2}",
                                         'fem.mesh_equation="normal"', "control.stability=false"] + extra)
@@ -58,7 +62,7 @@ radius = start - round((start - radius) / 0.25) * 0.25      # whole steps of 0.2
 for _ in natural_parameter(model, start, radius, StepRules(0.25, 1e-3, 0.25)):
     pass
 comm = model.comm
-rows = []
+rows, rings = [], []
 
 
 def describe(label: str):
@@ -82,7 +86,10 @@ def describe(label: str):
                                         "ring_min_radius_nm", "ring_max_radius_nm", "mode2_amplitude")},
                  "round_line_load_same_collar": twin.line_load(rec["collar_radius_nm"]),
                  "round_line_load_same_pinch": round_load, "round_bending_same_pinch": round_bending})
+    ring = np.concatenate(comm.allgather(model._ring_points()))
+    rings.append(ring[np.argsort(np.arctan2(ring[:, 1], ring[:, 0]))])
     if out_path and comm.rank == 0:
+        np.savez(Path(out_path).with_suffix(".rings.npz"), *rings)
         with open(out_path, "w", newline="") as fh:
             writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
             writer.writeheader()
@@ -90,22 +97,30 @@ def describe(label: str):
     return out
 
 
-out = describe("round")
-modes = model.softest_modes(4, target=-0.05, vectors=True)
-for m in modes:
-    print(f"  mode θ {m['theta']:+.4e} pN/nm³, n = {m['mode_number']}, normal fraction {m['normal_fraction']:.2f}")
-seed_mode = min(modes, key=lambda m: m["theta"])
-if seed_mode["theta"] >= 0:
-    sys.exit("no unstable mode at the round state: nothing to relax from")
-owned = seed_mode["vector"].getLocalSize()
-phi = seed_mode["vector"].array_r.copy()
-for m in modes:
-    m["vector"].destroy()
-phi[model.fixed_dofs[model.fixed_dofs < owned]] = 0.0
-normal = np.abs(np.sum(phi.reshape(-1, 3) * model.N.x.array.reshape(-1, 3)[: owned // 3], axis=1))
-phi /= comm.allreduce(float(normal.max()), op=MPI.MAX)
-model.w.x.array[:owned] += sign * seed * phi
-model.w.x.scatter_forward()
+def seed_and_relax(label: str) -> bool:
+    """Add ``sign``·``seed``·φ (φ the most negative mode, largest normal displacement 1 nm) and relax to a
+    stable state; prints the modes found and the flow. False if there is no negative mode or the flow fails."""
+    modes = model.softest_modes(4, target=-0.05, vectors=True)
+    for m in modes:
+        print(f"  mode θ {m['theta']:+.4e} pN/nm³, n = {m['mode_number']}, normal fraction {m['normal_fraction']:.2f}, "
+              f"z̄ {m['axial_centre_nm']:.1f} nm")
+    seed_mode = min(modes, key=lambda m: m["theta"])
+    owned = seed_mode["vector"].getLocalSize()
+    phi = seed_mode["vector"].array_r.copy()
+    for m in modes:
+        m["vector"].destroy()
+    if seed_mode["theta"] >= 0:
+        print(f"{label}: no negative mode among the four nearest −0.05 pN/nm³", flush=True)
+        return False
+    phi[model.fixed_dofs[model.fixed_dofs < owned]] = 0.0
+    normal = np.abs(np.sum(phi.reshape(-1, 3) * model.N.x.array.reshape(-1, 3)[: owned // 3], axis=1))
+    phi /= comm.allreduce(float(normal.max()), op=MPI.MAX)
+    model.w.x.array[:owned] += sign * seed * phi
+    model.w.x.scatter_forward()
+    result = relax(model, RelaxationRules(initial=friction * abs(seed_mode["theta"])), progress=progress)
+    print(f"{label} relaxation: {'converged' if result.converged else 'FAILED: ' + result.reason} after "
+          f"{result.steps} steps, largest normal motion {result.travel:.3f} nm", flush=True)
+    return result.converged
 
 
 def progress(entry):
@@ -114,29 +129,48 @@ def progress(entry):
           f"{entry['pressure_pN_per_nm2']:.5f} pN/nm², t {time.perf_counter() - t0:.0f} s", flush=True)
 
 
-result = relax(model, RelaxationRules(initial=friction * abs(seed_mode['theta'])), progress=progress)
-print(f"relaxation: {'converged' if result.converged else 'FAILED: ' + result.reason} after {result.steps} steps, "
-      f"largest normal motion {result.travel:.3f} nm", flush=True)
-if not result.converged:
+def remeshed(why: str) -> bool:
+    """The model on a fresh conformal chart of its surface (solvers/remesh.py, the field moved as it is),
+    settled at its collar radius; False (the old model kept) if the new one does not converge."""
+    global model
+    new = remesh(model, size, cfg.fem.neck_elements_around, "field", slaved_midedges=cfg.fem.remesh_slaved_midedges,
+                 mesh_equation=cfg.fem.remesh_mesh_equation)[0]
+    result = settle(new, model.target_radius)
+    print(f"remesh at {model.target_radius:.4f} nm ({why}): {model.num_dofs} -> {new.num_dofs} dofs, "
+          f"{'converged' if result.converged else 'FAILED: ' + result.reason_name}, quality "
+          f"{new.element_quality()['min_element_quality']:.3f}", flush=True)
+    if result.converged:
+        model = new
+    return result.converged
+
+
+describe("round")
+if not seed_and_relax("round"):
     sys.exit(1)
 describe("buckled")
-size, f = neck3d._size_of_distance(cfg), cfg.fem
-
-
-def on_remesh(old, new):
-    global model
-    model = new
-    info = path.remeshes[-1]
-    print(f"remesh {len(path.remeshes)} at {info['load']:.4f} nm ({info['why']}): {info['old_dofs']} -> {info['dofs']} "
-          f"dofs, quality {new.element_quality()['min_element_quality']:.3f}", flush=True)
-
-
-path = RemeshingPath(model, lambda current: remesh(current, size, f.neck_elements_around, "field",
-                                                   slaved_midedges=f.remesh_slaved_midedges,
-                                                   mesh_equation=f.remesh_mesh_equation)[0],
-                     lambda current: current.element_quality()["min_element_quality"] < quality, on_remesh)
-try:
-    for _ in path.steps(model.target_radius, end, StepRules(step, 1e-3, step)):
-        describe("buckled step")
-except ContinuationError as exc:
-    print(f"the branch stopped: {exc}", flush=True)
+size = neck3d._size_of_distance(cfg)
+radius, h, fresh = model.target_radius, step, False
+while radius - h >= end - 1e-9:
+    snapshot = model.save()
+    result = model.solve_at(radius - h)
+    if not result.converged:
+        model.restore(snapshot)
+        if not fresh and remeshed(f"the step to {radius - h:.4f} nm failed"):
+            fresh = True
+            continue
+        h /= 2
+        if h < 1e-3:
+            print(f"the branch stopped at {radius:.4f} nm: {result.reason_name}", flush=True)
+            break
+        continue
+    model.accept()
+    radius, fresh = radius - h, False
+    inertia = model.stability()
+    if not inertia.stable and stay_stable:
+        print(f"  {radius:.4f} nm: unstable (excess {inertia.excess}): relaxing", flush=True)
+        snapshot = model.save()
+        if not seed_and_relax("branch"):
+            model.restore(snapshot)
+    describe("buckled step")
+    if model.element_quality()["min_element_quality"] < quality and remeshed("element quality"):
+        fresh = True

@@ -1,0 +1,92 @@
+"""The figure of a buckled branch (benchmarks/ale_stall/relax_branch.py's CSV) against the round path.
+
+    .venv/bin/python benchmarks/ale_stall/plot_branch.py CSV PNG [length=40] [set:KEY=VALUE ...]
+
+Three panels: line load against the collar radius and against the constriction (the reference radius minus
+the pinch radius: the neck's least distance from the axis), bending energy against the constriction. The
+round path is the axisymmetric twin of the same tube (``length``, area fixed; solvers/axisym_neck.py), a
+line; the 3D states are marks: round (unstable past the critical point: open) and buckled (stable:
+filled). With the CSV's .rings.npz beside it, a fourth panel: the collar ring of each state (the neck's
+cross-section under the collar), round and buckled.
+"""
+import csv
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
+import numpy as np
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+
+from constrict.config import load_config
+from solvers.axisym_neck import trace_constriction
+from studies import neck3d
+
+csv_path, png_path = Path(sys.argv[1]), Path(sys.argv[2])
+args = dict(a.split("=", 1) for a in sys.argv[3:] if not a.startswith("set:"))
+extra = [a[4:] for a in sys.argv[3:] if a.startswith("set:")]
+length = float(args.get("length", 40))
+cfg = load_config("neck3d_tube_quick", ['fem.formulation="ale"', 'collar.direction="normal"', 'geometry.tension="area"',
+                                        f"geometry.tube_length={length}", f"collar.position={length / 2}"] + extra)
+with open(csv_path) as fh:
+    rows = [{k: (v if k in ("label", "verdict") else float(v)) for k, v in row.items()} for row in csv.DictReader(fh)]
+states = trace_constriction(neck3d.axisym_setup(cfg), 2.0, points=200).states
+r0 = states[0].collar_radius
+twin_r = np.array([s.collar_radius for s in states])
+twin_load = np.array([s.line_load for s in states])
+twin_constriction = r0 - np.array([s.neck_radius for s in states])
+twin_bending = np.array([s.bending_energy for s in states])
+
+rings_path = csv_path.with_suffix(".rings.npz")
+panels = 4 if rings_path.exists() else 3
+fig, axes = plt.subplots(1, panels, figsize=(4.2 * panels, 4.0))
+buckled = [r for r in rows if r["label"] != "round"]
+round_3d = [r for r in rows if r["label"] == "round"]
+
+
+def marks(ax, x, y):
+    for group, style in ((round_3d, dict(mfc="none", color="C0", label="3D round (unstable)")),
+                         (buckled, dict(color="C3", label="3D buckled (stable)"))):
+        if group:
+            ax.plot([x(r) for r in group], [y(r) for r in group], "o", ms=5, **style)
+
+
+ax = axes[0]
+ax.plot(twin_r, twin_load, "-", color="C0", label="round path (axisymmetric)")
+marks(ax, lambda r: r["collar_radius_nm"], lambda r: r["line_load_pN_per_nm"])
+ax.set_xlabel("collar radius (nm)")
+ax.set_ylabel("line load (pN/nm)")
+ax.set_xlim(max(min(r["collar_radius_nm"] for r in rows) - 1.0, 0.0), r0 + 0.2)
+ax.invert_xaxis()
+ax.legend(fontsize=8)
+ax = axes[1]
+ax.plot(twin_constriction, twin_load, "-", color="C0", label="round path (axisymmetric)")
+marks(ax, lambda r: r["constriction_nm"], lambda r: r["line_load_pN_per_nm"])
+ax.set_xlabel("constriction (nm)")
+ax.set_ylabel("line load (pN/nm)")
+ax.set_xlim(0.0, max(r["constriction_nm"] for r in rows) + 1.0)
+ax.set_ylim(0.0, None)
+ax = axes[2]
+ax.plot(twin_constriction, twin_bending, "-", color="C0", label="round path (axisymmetric)")
+marks(ax, lambda r: r["constriction_nm"], lambda r: r["bending_energy_pNnm"])
+ax.set_xlabel("constriction (nm)")
+ax.set_ylabel("bending energy (pN·nm)")
+ax.set_xlim(0.0, max(r["constriction_nm"] for r in rows) + 1.0)
+if panels == 4:
+    rings = np.load(rings_path)
+    ax = axes[3]
+    for i, row in enumerate(rows):
+        ring = rings[f"arr_{i}"]
+        closed = np.vstack([ring, ring[:1]])
+        color = "C0" if row["label"] == "round" else plt.cm.Reds(0.35 + 0.65 * i / max(len(rows) - 1, 1))
+        ax.plot(closed[:, 0], closed[:, 1], "-", color=color, lw=1.0)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (nm)")
+    ax.set_ylabel("y (nm)")
+    ax.set_title("collar ring (blue: round)", fontsize=9)
+fig.suptitle(f"Fixed-area tube, L = {length:g} nm (quick mesh): round and buckled paths", fontsize=10)
+fig.tight_layout()
+fig.savefig(png_path, dpi=130)
+print(f"wrote {png_path}")
