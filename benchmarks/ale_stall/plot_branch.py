@@ -1,11 +1,12 @@
 """The figure of a buckled branch (benchmarks/ale_stall/relax_branch.py's CSV) against the round path.
 
-    .venv/bin/python benchmarks/ale_stall/plot_branch.py CSV PNG [length=40] [set:KEY=VALUE ...]
+    .venv/bin/python benchmarks/ale_stall/plot_branch.py CSV PNG [length=40]
 
 Three panels: line load against the collar radius and against the constriction (the reference radius minus
 the pinch radius: the neck's least distance from the axis), bending energy against the constriction. The
-round path is the axisymmetric twin of the same tube (``length``, area fixed; solvers/axisym_neck.py), a
-line; the 3D states are marks: round (unstable past the critical point: open) and buckled (stable:
+round path is the axisymmetric twin of the same tube (area fixed; solvers/axisym_neck.py) at each state's
+collar radius and at its pinch radius (the CSV's columns), a line; ``length`` (nm) is for the title. The 3D
+states are marks: round (unstable past the critical point: open) and buckled (stable:
 filled). With the CSV's .rings.npz beside it, a fourth panel: the collar ring of each state (the neck's
 cross-section under the collar), round and buckled.
 """
@@ -20,24 +21,21 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
-from constrict.config import load_config
-from solvers.axisym_neck import trace_constriction
-from studies import neck3d
 
 csv_path, png_path = Path(sys.argv[1]), Path(sys.argv[2])
-args = dict(a.split("=", 1) for a in sys.argv[3:] if not a.startswith("set:"))
-extra = [a[4:] for a in sys.argv[3:] if a.startswith("set:")]
+args = dict(a.split("=", 1) for a in sys.argv[3:])
 length = float(args.get("length", 40))
-cfg = load_config("neck3d_tube_quick", ['fem.formulation="ale"', 'collar.direction="normal"', 'geometry.tension="area"',
-                                        f"geometry.tube_length={length}", f"collar.position={length / 2}"] + extra)
 with open(csv_path) as fh:
     rows = [{k: (v if k in ("label", "verdict") else float(v)) for k, v in row.items()} for row in csv.DictReader(fh)]
-states = trace_constriction(neck3d.axisym_setup(cfg), 2.0, points=200).states
-r0 = states[0].collar_radius
-twin_r = np.array([s.collar_radius for s in states])
-twin_load = np.array([s.line_load for s in states])
-twin_constriction = r0 - np.array([s.neck_radius for s in states])
-twin_bending = np.array([s.bending_energy for s in states])
+# the round path: the axisymmetric twin at each state's collar radius and at its pinch radius (the CSV's columns)
+r0 = rows[0]["constriction_nm"] + rows[0]["pinch_radius_nm"]      # the unpinched radius
+order = np.argsort([-r["collar_radius_nm"] for r in rows])
+twin_r = np.array([rows[i]["collar_radius_nm"] for i in order])
+twin_load = np.array([rows[i]["round_line_load_same_collar"] for i in order])
+by_pinch = np.argsort([r["constriction_nm"] for r in rows])
+twin_constriction = np.array([rows[i]["constriction_nm"] for i in by_pinch])
+twin_pinch_load = np.array([rows[i]["round_line_load_same_pinch"] for i in by_pinch])
+twin_bending = np.array([rows[i]["round_bending_same_pinch"] for i in by_pinch])
 
 rings_path = csv_path.with_suffix(".rings.npz")
 panels = 4 if rings_path.exists() else 3
@@ -62,12 +60,12 @@ ax.set_xlim(max(min(r["collar_radius_nm"] for r in rows) - 1.0, 0.0), r0 + 0.2)
 ax.invert_xaxis()
 ax.legend(fontsize=8)
 ax = axes[1]
-ax.plot(twin_constriction, twin_load, "-", color="C0", label="round path (axisymmetric)")
+ax.plot(twin_constriction, twin_pinch_load, "-", color="C0", label="round path (axisymmetric)")
 marks(ax, lambda r: r["constriction_nm"], lambda r: r["line_load_pN_per_nm"])
 ax.set_xlabel("constriction (nm)")
 ax.set_ylabel("line load (pN/nm)")
 ax.set_xlim(0.0, max(r["constriction_nm"] for r in rows) + 1.0)
-ax.set_ylim(0.0, None)
+ax.axhline(0.0, color="0.6", lw=0.8)
 ax = axes[2]
 ax.plot(twin_constriction, twin_bending, "-", color="C0", label="round path (axisymmetric)")
 marks(ax, lambda r: r["constriction_nm"], lambda r: r["bending_energy_pNnm"])

@@ -98,13 +98,17 @@ def describe(label: str):
 
 
 def seed_and_relax(label: str) -> bool:
-    """Add ``sign``·``seed``·φ (φ the most negative mode, largest normal displacement 1 nm) and relax to a
-    stable state; prints the modes found and the flow. False if there is no negative mode or the flow fails."""
+    """Add ``sign``·``seed``·φ (φ the most negative mode, n ≠ 0 under radius control; largest normal
+    displacement 1 nm) and relax to a stable state; prints the modes found and the flow. False if there is
+    no negative mode or the flow fails."""
     modes = model.softest_modes(4, target=-0.05, vectors=True)
     for m in modes:
         print(f"  mode θ {m['theta']:+.4e} pN/nm³, n = {m['mode_number']}, normal fraction {m['normal_fraction']:.2f}, "
               f"z̄ {m['axial_centre_nm']:.1f} nm")
-    seed_mode = min(modes, key=lambda m: m["theta"])
+    # the modes are the pressure-control spectrum (no border); radius control removes the mean radius's change,
+    # so there the n = 0 modes do not count (the collar radius is the ring's mean radius)
+    candidates = [m for m in modes if m["mode_number"] != 0] if model.control == "radius" else modes
+    seed_mode = min(candidates or modes, key=lambda m: m["theta"])
     owned = seed_mode["vector"].getLocalSize()
     phi = seed_mode["vector"].array_r.copy()
     for m in modes:
