@@ -11,8 +11,9 @@ continuation; Kelley & Keyes, SIAM J. Numer. Anal. 35, 1998)
 with the model's borders (collar radius, area), are each the stationarity of Π + (c/2)‖u − u_k‖²_M on the
 constraints: a descent step of Π, which leaves a saddle along its unstable modes and stops at a minimum
 (the rotation of a buckled state costs nothing, so the flow stops anywhere on that orbit). c (pN/nm³) is
-the friction of the normal motion, in the units of the stability modes' θ (the same M); only the route
-depends on it, not where the flow ends. A step's matrix is J + cM: a mode of θ > −c is damped, so with c
+the friction of the normal motion, in the units of the stability modes' θ (the same M); it sets the
+route, and where several minima are near, the route may choose among them (measured on the L = 40 nm
+tube at 18.5 nm: two seeds and frictions 0.026 and 0.076 pN/nm³ ended 0.04 % apart in line load). A step's matrix is J + cM: a mode of θ > −c is damped, so with c
 above the start's |θ| every step moves away from the saddle (at smaller c implicit Euler flips the
 unstable mode across it, and Newton with no friction lands on the saddle again). c falls (longer
 pseudo-time steps) once the flow settles (:class:`RelaxationRules`); the flow ends once the state is an
