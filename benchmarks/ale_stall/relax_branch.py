@@ -18,7 +18,9 @@ Per state one line: line load against the round path's (the axisymmetric twin at
 tension, bending energy, the ring's min/max radius and n = 2 amplitude, the verdict and the eigenvalue
 nearest zero with its n; then the round path's line load and bending energy at the same pinch radius (the
 neck's least distance from the axis: the constriction), the element quality, and a row of ``out`` (CSV;
-the collar ring's nodes, sorted by angle, in ``out`` with the suffix .rings.npz, one array per row).
+the collar ring's nodes, sorted by angle, in ``out`` with the suffix .rings.npz, one array per row), and
+the ring's centroid offset from the axis and half least width: a neck that moves sideways has a small
+pinch radius without narrowing.
 The mesh equation is "normal" (the nodes move along the normal): with "harmonic" the round path cannot
 pass 19.0 nm (benchmarks/ale3d.md, "The buckled branch").
 """
@@ -88,6 +90,14 @@ def describe(label: str):
                  "round_line_load_same_pinch": round_load, "round_bending_same_pinch": round_bending})
     ring = np.concatenate(comm.allgather(model._ring_points()))
     rings.append(ring[np.argsort(np.arctan2(ring[:, 1], ring[:, 0]))])
+    # off the axis the pinch radius (a circle centred on the axis) mixes the neck's shift with its narrowing:
+    # the ring's centroid offset, and its half least width (the least caliper width over directions, halved)
+    centre = ring[:, :2].mean(axis=0)
+    angles = np.linspace(0.0, np.pi, 360, endpoint=False)
+    widths = np.ptp(ring[:, :2] @ np.stack([np.cos(angles), np.sin(angles)]), axis=0)
+    rows[-1].update(ring_centre_offset_nm=float(np.hypot(*centre)), ring_half_min_width_nm=float(widths.min() / 2))
+    print(f"  ring centroid {rows[-1]['ring_centre_offset_nm']:.3f} nm off the axis, half least width "
+          f"{rows[-1]['ring_half_min_width_nm']:.3f} nm", flush=True)
     if out_path and comm.rank == 0:
         np.savez(Path(out_path).with_suffix(".rings.npz"), *rings)
         with open(out_path, "w", newline="") as fh:
