@@ -44,34 +44,29 @@ buckled = [r for r in rows if r["label"] != "round"]
 round_3d = [r for r in rows if r["label"] == "round"]
 
 
-def marks(ax, x, y):
+def panel(ax, twin_x, twin_y, xkey: str, ykey: str, xlabel: str, ylabel: str):
+    """The round path (a line) and the 3D states (marks: open round, filled buckled) of one panel."""
+    ax.plot(twin_x, twin_y, "-", color="C0", label="round path (axisymmetric)")
     for group, style in ((round_3d, dict(mfc="none", color="C0", label="3D round (unstable)")),
                          (buckled, dict(color="C3", label="3D buckled (stable)"))):
         if group:
-            ax.plot([x(r) for r in group], [y(r) for r in group], "o", ms=5, **style)
+            ax.plot([r[xkey] for r in group], [r[ykey] for r in group], "o", ms=5, **style)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
 
 
-ax = axes[0]
-ax.plot(twin_r, twin_load, "-", color="C0", label="round path (axisymmetric)")
-marks(ax, lambda r: r["collar_radius_nm"], lambda r: r["line_load_pN_per_nm"])
-ax.set_xlabel("collar radius (nm)")
-ax.set_ylabel("line load (pN/nm)")
-ax.set_xlim(max(min(r["collar_radius_nm"] for r in rows) - 1.0, 0.0), r0 + 0.2)
-ax.invert_xaxis()
-ax.legend(fontsize=8)
-ax = axes[1]
-ax.plot(twin_constriction, twin_pinch_load, "-", color="C0", label="round path (axisymmetric)")
-marks(ax, lambda r: r["constriction_nm"], lambda r: r["line_load_pN_per_nm"])
-ax.set_xlabel("constriction (nm)")
-ax.set_ylabel("line load (pN/nm)")
-ax.set_xlim(0.0, max(r["constriction_nm"] for r in rows) + 1.0)
-ax.axhline(0.0, color="0.6", lw=0.8)
-ax = axes[2]
-ax.plot(twin_constriction, twin_bending, "-", color="C0", label="round path (axisymmetric)")
-marks(ax, lambda r: r["constriction_nm"], lambda r: r["bending_energy_pNnm"])
-ax.set_xlabel("constriction (nm)")
-ax.set_ylabel("bending energy (pN·nm)")
-ax.set_xlim(0.0, max(r["constriction_nm"] for r in rows) + 1.0)
+most = max(r["constriction_nm"] for r in rows) + 1.0
+panel(axes[0], twin_r, twin_load, "collar_radius_nm", "line_load_pN_per_nm", "collar radius (nm)", "line load (pN/nm)")
+axes[0].set_xlim(max(min(r["collar_radius_nm"] for r in rows) - 1.0, 0.0), r0 + 0.2)
+axes[0].invert_xaxis()
+axes[0].legend(fontsize=8)
+panel(axes[1], twin_constriction, twin_pinch_load, "constriction_nm", "line_load_pN_per_nm", "constriction R₀ − pinch radius (nm)",
+      "line load (pN/nm)")
+axes[1].set_xlim(0.0, most)
+axes[1].axhline(0.0, color="0.6", lw=0.8)
+panel(axes[2], twin_constriction, twin_bending, "constriction_nm", "bending_energy_pNnm", "constriction R₀ − pinch radius (nm)",
+      "bending energy (pN·nm)")
+axes[2].set_xlim(0.0, most)
 if panels == 4:
     rings = np.load(rings_path)
     ax = axes[3]
