@@ -53,17 +53,17 @@ class NormalFriction:
 
     def set_reference(self):
         """u_ref ← the current u, M at the current state (the start of the next pseudo-time step)."""
-        self.model._assemble_mass()
+        self.mass = self.model.normal_mass()
         compat.petsc_vec(self.model.w).copy(self.reference)
 
     def add_residual(self, b):
         self.reference.copy(self._work)
         self._work.aypx(-1.0, compat.petsc_vec(self.model.w))        # u − u_ref
-        self.model._mass.mult(self._work, self._product)
+        self.mass.mult(self._work, self._product)
         b.axpy(self.coefficient, self._product)
 
     def add_jacobian(self, A):
-        A.axpy(self.coefficient, self.model._mass, structure=PETSc.Mat.Structure.SUBSET_NONZERO_PATTERN)
+        A.axpy(self.coefficient, self.mass, structure=PETSc.Mat.Structure.SUBSET_NONZERO_PATTERN)
 
     def destroy(self):
         for vec in (self.reference, self._work, self._product):
@@ -122,8 +122,7 @@ def relax(model, rules: RelaxationRules, progress=None, stable: bool = True) -> 
     friction = NormalFriction(model, rules.initial)
     newton = model.newton
     plain_nodal = tuple(newton.nodal)
-    newton.nodal = plain_nodal + (friction,)
-    model._bordered.clear()                    # bordered solvers are cached per border set: the nodal terms changed
+    newton.nodal = plain_nodal + (friction,)    # read at each assembly, by the bordered solvers too
     start = model.w.x.array.copy()
     history, peak, settling = [], 0.0, False
 
@@ -163,7 +162,6 @@ def relax(model, rules: RelaxationRules, progress=None, stable: bool = True) -> 
         return result(False, rules.max_steps, f"no equilibrium within {rules.max_steps} steps")
     finally:
         newton.nodal = plain_nodal
-        model._bordered.clear()
         friction.destroy()
 
 
@@ -172,7 +170,6 @@ def _frictionless_solve(model, newton, plain_nodal, friction, stable: bool) -> b
     is stable), else go back."""
     snapshot = model.save()
     newton.nodal = plain_nodal
-    model._bordered.clear()
     try:
         model.accept()
         result = model._solve_once()
@@ -189,6 +186,4 @@ def _frictionless_solve(model, newton, plain_nodal, friction, stable: bool) -> b
         model.restore(snapshot)
         return False
     finally:
-        if newton.nodal is plain_nodal:
-            newton.nodal = plain_nodal + (friction,)
-            model._bordered.clear()
+        newton.nodal = plain_nodal + (friction,)

@@ -685,6 +685,12 @@ class ShellModel:
                 vec.destroy()
         return out
 
+    def normal_mass(self):
+        """The normal mass M = ∫ (δu·n)(δw·n) dA0 of :meth:`lowest_mode` at the current state (n its normal;
+        zero Dirichlet rows), assembled; the Mat is the model's own, reassembled by the next call."""
+        self._assemble_mass()
+        return self._mass
+
     def _assemble_mass(self):
         if self._mass is None:
             self._build_mode_forms()

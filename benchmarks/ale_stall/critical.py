@@ -10,8 +10,7 @@ one) on the reduced tangent's verdict (negative pivots beyond the constraint row
 ``bisect`` halvings. At both ends of the last bracket: line load, tension, bending energy and the
 eigenvalue θ nearest zero with its azimuthal number n (θ changes sign across the critical point).
 
-The buckled branch is not followed here (benchmarks/ale3d.md, "The study's tube: area fixed", says what
-was tried).
+The buckled branch beyond: benchmarks/ale_stall/relax_branch.py.
 """
 import sys
 import time
