@@ -171,8 +171,7 @@ def _frictionless_solve(model, newton, plain_nodal, friction, stable: bool) -> b
     snapshot = model.save()
     newton.nodal = plain_nodal
     try:
-        model.accept()
-        result = model._solve_once()
+        result = model.equilibrate()          # with the model's own shear relaxation passes, if it has any
         log.info("relaxation: frictionless solve %s (%d iterations)", "converged" if result.converged else
                  result.reason_name, result.iterations)
         if result.converged:

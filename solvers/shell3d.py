@@ -565,7 +565,12 @@ class ShellModel:
         return float(self.collar.pressure.value) if self.control == "radius" else self.ring_radius()
 
     def solve_at(self, load: float) -> NewtonResult:
-        """Newton at ``load``, then ``relax_passes`` shear relaxation passes; a failed pass fails the step.
+        """The equilibrium at ``load`` (:meth:`equilibrate`)."""
+        self.set_load(load)
+        return self.equilibrate()
+
+    def equilibrate(self) -> NewtonResult:
+        """Newton at the current load, then ``relax_passes`` shear relaxation passes; a failed pass fails the step.
 
         Each pass moves the shear reference to the converged state and solves
         again, so the stabilisation's force on every mode with a physical
@@ -577,7 +582,6 @@ class ShellModel:
         ``relax_change`` (relative) for the step: an error indicator of the
         stabilisation. Passes stop early once that change is below ``relax_rtol``.
         """
-        self.set_load(load)
         self.relax_iterations = 0
         self.relax_change = 0.0
         self.accept()            # the shear of this step is measured from the last converged state

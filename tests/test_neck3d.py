@@ -248,10 +248,12 @@ def test_viscous_relaxation_returns_a_perturbed_stable_tube_to_its_equilibrium(q
     """solvers/relaxation.py on a state of known answer: the unpinched tube is a stable equilibrium, so the
     viscous flow from it perturbed by an n = 2 bulge (0.3 nm, zero at the clamped ends) must end where it
     started: the frictionless solve converges, the state is stable, the collar ring is round again (n = 2
-    amplitude back below 5e-4) and the cylinder's: collar radius within 0.1 % of R, as the unpinched state
-    (measured 19.9985 nm after the flow, 19.9886 before it: each step moves the shear stabilisation's
-    reference, as the relaxation passes do, so less of its bias is left). The friction term's Jacobian
-    is exact, so each implicit step converges in few Newton iterations (at most 6 asserted)."""
+    amplitude back below 5e-4) and the cylinder's: collar radius within 0.1 % of R, as the unpinched state.
+    The frictionless solve is the model's own (ShellModel.equilibrate, with its shear relaxation passes):
+    without those passes the shear reference of the flow's last step held 4.8e-4 (Debian 12) and 7.8e-4
+    (Debian 13) of n = 2; with them 8.6e-6 and 1.2e-5, collar radius 20.0014 and 20.0011 nm. The friction
+    term's Jacobian is exact, so each implicit step converges in few Newton iterations (at most 6 asserted;
+    measured 3-6)."""
     from solvers.relaxation import RelaxationRules, relax
 
     cfg, model, start = quick_tube
