@@ -636,6 +636,23 @@ class Neck3dControlSection:
     stability: bool = param(True, type=bool,
                             doc="inertia test and lowest constrained mode of every converged step "
                                 "(solvers/stability.py; needs collar.direction = \"radial\", a conservative load)")
+    critical_halvings: int = param(4, type=int, ge=0, le=30,
+                                   doc="stability = true: where a step is the path's first unstable state after a "
+                                       "stable one (same mesh), the critical point is bracketed by this many "
+                                       "bisections of the verdict and put at the zero of the lowest eigenvalue's "
+                                       "secant (solvers/critical.py); 0: not located")
+    follow: str = param("round", type=str, choices=("round", "stable"),
+                        doc='"round": every converged state of the path, stable or not (past a bifurcation, the '
+                            'saddle of the symmetric path); "stable": a state that the stability check finds '
+                            "unstable is left along its most negative mode by viscous relaxation to a stable one of "
+                            "the same collar radius, and the path goes on from there (the branch a slowly squeezed "
+                            "neck takes; solvers/relaxation.py, leave_saddle; needs stability = true)")
+    saddle_seed: float = param(0.2, type=float, units="nm", gt=0.0, le=5.0,
+                               doc='follow = "stable": largest normal displacement of the unstable mode added to '
+                                   "the saddle before the flow")
+    saddle_friction: float = param(4.0, type=float, gt=0.0, le=1e3,
+                                   doc='follow = "stable": the flow\'s first friction, in units of the unstable '
+                                       "mode's |θ| (> 1: each step leaves the saddle instead of flipping across it)")
 
 
 @dataclass(frozen=True)
@@ -759,6 +776,9 @@ class Neck3dConfig:
         if f.formulation == "lagrangian" and g.tension != "area":
             raise ConfigError(f'geometry.tension = "{g.tension}" needs fem.formulation = "ale" (the Lagrangian shell\'s '
                               'tension is the multiplier of J = 1: its area is fixed); set geometry.tension = "area"')
+        if k.follow == "stable" and not k.stability:
+            raise ConfigError('control.follow = "stable" needs control.stability = true (it leaves the states that '
+                              "the stability check finds unstable); set control.stability = true")
         if k.stability and c.direction != "radial" and f.formulation == "lagrangian":
             raise ConfigError(f'control.stability = true needs collar.direction = "radial" (got "{c.direction}": a '
                               "follower load, whose tangent is not symmetric); set control.stability = false, or "

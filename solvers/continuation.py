@@ -124,12 +124,17 @@ class Step:
 
 
 def natural_parameter(problem: SteppedProblem, start: float, stop: float, rules: StepRules,
-                      easy_iterations: int = 4) -> Iterator[Step]:
+                      easy_iterations: int = 4, after_step: Callable[[Step], bool] | None = None) -> Iterator[Step]:
     """Yield converged steps from ``start`` to exactly ``stop``.
 
     A step is easy when its solve took at most ``easy_iterations`` iterations.
     A failed step restores the last converged state before it is retried; the
     state is the last converged one when :class:`ContinuationError` is raised.
+    ``after_step(step)``, called on each converged step before it is yielded,
+    may move the problem to another converged state at the same load (another
+    branch: e.g. a stable state in place of a saddle) and then returns True:
+    that state becomes the last converged one, and the predictor's history
+    starts again from it (a secant across two branches predicts nothing).
     """
     direction = 1.0 if stop >= start else -1.0
     t = start
@@ -146,8 +151,10 @@ def natural_parameter(problem: SteppedProblem, start: float, stop: float, rules:
             failures = 0
             index += 1
             t = t_new
-            history = (history + [(t, problem.save())])[-2:]
-            yield Step(index, t, dt, result.iterations, result)
+            step = Step(index, t, dt, result.iterations, result)
+            moved = after_step(step) if after_step is not None else False
+            history = [(t, problem.save())] if moved else (history + [(t, problem.save())])[-2:]
+            yield step
             dt = rules.after_success(dt, result.iterations <= easy_iterations)
             continue
         failures += 1

@@ -33,7 +33,7 @@ from constrict import compat
 
 log = logging.getLogger(__name__)
 
-__all__ = ["NormalFriction", "RelaxationRules", "RelaxationResult", "relax"]
+__all__ = ["NormalFriction", "RelaxationRules", "RelaxationResult", "SaddleExit", "relax", "leave_saddle"]
 
 
 class NormalFriction:
@@ -102,15 +102,20 @@ class RelaxationResult:
     history: list = field(default_factory=list)
 
 
-def _max_normal_motion(model, start: np.ndarray) -> float:
-    """max over the nodes of |(u − u_start)·N̂| (nm; all processes)."""
-    du = (model.w.x.array[model.map_u] - start[model.map_u]).reshape(-1, 3)
+def _largest_normal_part(model, du: np.ndarray) -> float:
+    """max over the nodes of |du·N̂| (N̂ the ALE model's splitting normal; the full |du| for a model without
+    one), du of shape (nodes, 3) (nm; all processes)."""
     normal = getattr(model, "N", None)
     if normal is None:
         local = float(np.max(np.linalg.norm(du, axis=1))) if len(du) else 0.0
     else:
-        local = float(np.max(np.abs(np.sum(du * normal.x.array.reshape(-1, 3), axis=1)))) if len(du) else 0.0
+        local = float(np.max(np.abs(np.sum(du * normal.x.array.reshape(-1, 3)[: len(du)], axis=1)))) if len(du) else 0.0
     return model.comm.allreduce(local, op=MPI.MAX)
+
+
+def _max_normal_motion(model, start: np.ndarray) -> float:
+    """max over the nodes of |(u − u_start)·N̂| (nm; all processes)."""
+    return _largest_normal_part(model, (model.w.x.array[model.map_u] - start[model.map_u]).reshape(-1, 3))
 
 
 def relax(model, rules: RelaxationRules, progress=None, stable: bool = True) -> RelaxationResult:
@@ -186,3 +191,50 @@ def _frictionless_solve(model, newton, plain_nodal, friction, stable: bool) -> b
         return False
     finally:
         newton.nodal = plain_nodal + (friction,)
+
+
+@dataclass
+class SaddleExit:
+    """Outcome of :func:`leave_saddle`: the seed mode (θ in pN/nm³, azimuthal number n) and the flow
+    (:class:`RelaxationResult`; None when there was no negative mode to seed)."""
+
+    theta: float
+    mode_number: int
+    flow: RelaxationResult | None
+
+    @property
+    def converged(self) -> bool:
+        return self.flow is not None and self.flow.converged
+
+
+def leave_saddle(model, seed: float = 0.2, friction: float = 4.0, count: int = 4, progress=None) -> SaddleExit:
+    """From an unstable equilibrium of ``model`` (after its :meth:`stability`) to a stable one of the same
+    control: the most negative of the ``count`` modes nearest θ = −0.05 pN/nm³ (under radius control an
+    n = 0 mode does not count: the bordered collar radius removes the mean radius's change), scaled to a
+    largest normal displacement of ``seed`` nm, is added to the state, which then flows (:func:`relax`,
+    friction c₀ = ``friction``·|θ|) to a frictionless, stable equilibrium. A seed along the unstable
+    mode is the branch switch of a gradient flow: the flow leaves the saddle along that mode and stops
+    at a minimum, whichever sign the seed has (for the n ≥ 1 pairs of a round neck the two signs are one
+    state turned about the axis). On failure the model is back at the saddle. Collective."""
+    snapshot = model.save()
+    modes = model.softest_modes(count, target=-0.05, vectors=True)
+    candidates = [m for m in modes if m["mode_number"] != 0] if model.control == "radius" else modes
+    chosen = min(candidates or modes, key=lambda m: m["theta"]) if modes else None
+    phi = chosen["vector"].array_r.copy() if chosen is not None else None
+    for m in modes:
+        m["vector"].destroy()
+    if chosen is None or chosen["theta"] >= 0.0:
+        return SaddleExit(chosen["theta"] if chosen else float("nan"), chosen["mode_number"] if chosen else -1, None)
+    owned = phi.size
+    phi[model.fixed_dofs[model.fixed_dofs < owned]] = 0.0
+    u_owned = model.map_u[model.map_u < owned]           # the displacement dofs among the owned ones
+    scale = _largest_normal_part(model, phi[u_owned].reshape(-1, 3))
+    model.w.x.array[:owned] += (seed / scale) * phi
+    model.w.x.scatter_forward()
+    flow = relax(model, RelaxationRules(initial=friction * abs(chosen["theta"])), progress=progress)
+    if not flow.converged:
+        model.restore(snapshot)
+    log.info("left the saddle along θ = %.3e pN/nm³ (n = %d): %s after %d flow steps, largest normal motion %.3f nm",
+             chosen["theta"], chosen["mode_number"], "stable" if flow.converged else "FAILED: " + flow.reason,
+             flow.steps, flow.travel)
+    return SaddleExit(chosen["theta"], chosen["mode_number"], flow)

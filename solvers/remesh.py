@@ -321,16 +321,17 @@ class RemeshingPath:
         if self._on_remesh is not None:
             self._on_remesh(old, new)
 
-    def steps(self, start: float, stop: float, rules):
+    def steps(self, start: float, stop: float, rules, after_step=None):
         """Yield :class:`solvers.continuation.Step` from ``start`` to ``stop`` (indices count on across
-        remeshes); raises :class:`ContinuationError` as :func:`solvers.continuation.natural_parameter`."""
+        remeshes); raises :class:`ContinuationError` as :func:`solvers.continuation.natural_parameter`,
+        whose ``after_step`` hook it passes on (it acts on the current :attr:`model`)."""
         import dataclasses
         from solvers.continuation import ContinuationError, natural_parameter
 
         load, count, fresh = start, 0, False
         while True:
             try:
-                for step in natural_parameter(self.model, load, stop, rules):
+                for step in natural_parameter(self.model, load, stop, rules, after_step=after_step):
                     load, fresh, count = step.load, False, count + 1
                     rules = dataclasses.replace(rules, initial=step.step_size)
                     yield dataclasses.replace(step, index=count)

@@ -450,11 +450,18 @@ class ShellModel:
         return c, vec
 
     def ring_shape(self) -> dict:
-        """Ovality of the collar ring: max/min radius and Fourier amplitudes |c_n|/c_0, n = 1..6."""
+        """Ovality of the collar ring: max/min radius and Fourier amplitudes |c_n|/c_0, n = 1..6; and, for
+        a neck that moves sideways (whose pinch radius, a circle centred on the axis, mixes that shift with
+        its narrowing), the offset of the ring's node centroid from the axis and its half least width (the
+        least caliper width over 360 directions, halved; the radius for a round ring)."""
         p = np.concatenate(self.comm.allgather(self._ring_points()))
         r = np.hypot(p[:, 0], p[:, 1])
         amp = fourier_amplitudes(np.arctan2(p[:, 1], p[:, 0]), r)
-        out = {"ring_max_radius_nm": float(r.max()), "ring_min_radius_nm": float(r.min())}
+        directions = np.linspace(0.0, np.pi, 360, endpoint=False)
+        widths = np.ptp(p[:, :2] @ np.stack([np.cos(directions), np.sin(directions)]), axis=0)
+        out = {"ring_max_radius_nm": float(r.max()), "ring_min_radius_nm": float(r.min()),
+               "ring_centre_offset_nm": float(np.hypot(*p[:, :2].mean(axis=0))),
+               "ring_half_min_width_nm": float(widths.min() / 2)}
         out.update({f"mode{n}_amplitude": a for n, a in amp.items()})
         return out
 

@@ -138,19 +138,24 @@ def _trace_axisym(cfg, run) -> tuple[list, str, list]:
     return rows, curve.stop, list(curve.states)
 
 
-def stability_columns(model) -> dict:
+def stability_columns(model, known=None) -> dict:
     """The stability of the model's current state under its control (series columns).
 
     ``negative_excess``: negative pivots of the tangent beyond its constraint rows (0: stable);
     ``stable`` 1/0; the constrained eigenvalue nearest zero (pN/nm³, M the normal mass of
     :meth:`solvers.shell3d.ShellModel.lowest_mode`), its mode's dominant azimuthal number at the
     collar ring and its fraction of normal motion, and the inverse iteration's relative residual.
+    ``known``: (inertia, mode, shape) of the current state, if the caller has them (else computed).
     """
-    inertia = model.stability()
-    mode, shape = model.lowest_mode(max_it=40)
+    inertia, mode, shape = known if known is not None else (model.stability(), *model.lowest_mode(max_it=40))
     return {"negative_excess": inertia.excess, "zero_pivots": inertia.zero, "stable": int(inertia.stable),
             "lowest_eigenvalue_pN_per_nm3": mode.value, "lowest_mode_n": shape["mode_number"],
             "lowest_mode_normal_fraction": shape["normal_fraction"], "lowest_mode_residual": mode.residual}
+
+
+#: the record's quantities interpolated to a critical point (solvers/critical.py)
+CRITICAL_KEYS = ("collar_radius_nm", "pinch_radius_nm", "constriction_nm", "line_load_pN_per_nm", "pressure_pN_per_nm2",
+                 "tension_pN_per_nm", "bending_energy_pNnm", "axial_force_pN", "ring_half_min_width_nm", "mode2_amplitude")
 
 
 class AxisymTwin:
@@ -242,8 +247,78 @@ def run(cfg, run) -> dict:
                    line_load_rel_diff=(rec["line_load_pN_per_nm"] / axi - 1.0)
                    if step > 0 and axi and math.isfinite(axi) else math.nan)   # no relative error of a zero load
         if k.stability:
-            rec.update(stability_columns(model))
+            rec.update(stability_columns(model, checked.pop(step, None)))
+        saddle = exits[-1] if exits and exits[-1]["step"] == step else None
+        rec.update(left_saddle=int(bool(saddle and saddle["converged"])),
+                   saddle_flow_steps=saddle["flow_steps"] if saddle else 0)
         return rec
+
+    # stability = true: each step is checked by after_step (below), which locates the critical points
+    # and, with follow = "stable", leaves the saddles; what it computed is reused by record()
+    checked, exits, criticals = {}, [], []
+    last_stable = None            # (model, load, snapshot, probe) of the previous step, if it was stable
+
+    def probe():
+        """The current state's stability (solvers.critical.Probe), its check kept for record()."""
+        from solvers.critical import Probe
+
+        inertia = model.stability()
+        mode, shape = model.lowest_mode(max_it=40)
+        rec = model.record(NECK_WINDOW)
+        out = Probe(inertia.stable, mode.value, {key: rec[key] for key in CRITICAL_KEYS if key in rec},
+                    {"n": shape["mode_number"], "normal_fraction": shape["normal_fraction"], "excess": inertia.excess})
+        out.known = (inertia, mode, shape)
+        return out
+
+    def after_step(step) -> bool:
+        """natural_parameter's hook (stability = true): check the step; at the path's first unstable state
+        after a stable one, locate the critical point (solvers/critical.py); with follow = "stable", leave
+        an unstable state along its most negative mode to a stable one at the same collar radius
+        (solvers.relaxation.leave_saddle) and return True. A flow that fails leaves the saddle in place,
+        recorded as unstable."""
+        nonlocal last_stable
+        from solvers.critical import locate_critical
+        from solvers.relaxation import leave_saddle
+
+        here = probe()
+        if here.stable:
+            last_stable, checked[step.index] = (model, step.load, model.save(), here), here.known
+            return False
+        previous, last_stable = last_stable, None
+        if k.critical_halvings and previous is not None:
+            if previous[0] is model:
+                found = locate_critical(model, (previous[1], previous[2]), (step.load, model.save()), probe,
+                                        k.critical_halvings, previous[3], here)
+                criticals.append({"step": step.index, **found.summary()})
+                run.log.info("critical point in [%.5f, %.5f] nm: %.5f nm (%s), line load %.5g pN/nm, mode n = %d "
+                             "(%s)", found.unstable_load, found.stable_load, found.load, found.estimate,
+                             found.record["line_load_pN_per_nm"], found.unstable_end.mode["n"],
+                             "a symmetry-breaking bifurcation" if found.unstable_end.mode["n"] else
+                             "axisymmetric: a limit point or an axisymmetric bifurcation")
+                here = probe()                 # the factors are the last midpoint's
+            else:
+                run.log.info("step %d: unstable after a remesh; the critical point is not located", step.index)
+        if k.follow != "stable":
+            checked[step.index] = here.known
+            return False
+        run.log.info("step %d: collar radius %.4f nm is unstable (excess %d): leaving the saddle", step.index,
+                     model.ring_radius(), here.mode["excess"])
+        out = leave_saddle(model, k.saddle_seed, k.saddle_friction)
+        flow = out.flow
+        exits.append({"step": step.index, "collar_radius_nm": model.ring_radius(), "theta_pN_per_nm3": out.theta,
+                      "mode_n": out.mode_number, "converged": out.converged, "flow_steps": flow.steps if flow else 0,
+                      "travel_nm": flow.travel if flow else 0.0, "reason": flow.reason if flow else "no negative mode"})
+        if not out.converged:
+            run.log.warning("step %d: the flow from the saddle failed (%s); the path stays on it", step.index,
+                            exits[-1]["reason"])
+            return False
+        run.log.info("step %d: left the saddle along n = %d (θ = %.3e pN/nm³) in %d flow steps, largest normal "
+                     "motion %.3f nm", step.index, out.mode_number, out.theta, flow.steps, flow.travel)
+        here = probe()
+        last_stable, checked[step.index] = (model, step.load, model.save(), here), here.known
+        return True
+
+    after_step = after_step if k.stability else None
 
     def write_fields(time_value: float):
         surface = model.surface()   # collective
@@ -258,7 +333,7 @@ def run(cfg, run) -> dict:
     stop_value = k.radius_min if k.mode == "radius" else k.pressure_max
     start_value = r0 if k.mode == "radius" else 0.0
     rules = StepRules(k.initial_step, k.min_step, k.max_step, max_failures=k.max_failures)
-    steps = natural_parameter(model, start_value, stop_value, rules)
+    steps = natural_parameter(model, start_value, stop_value, rules, after_step=after_step)
     if cfg.fem.formulation == "ale" and cfg.fem.remesh_quality > 0.0:
         from solvers.remesh import RemeshingPath, remesh
 
@@ -290,7 +365,7 @@ def run(cfg, run) -> dict:
                                                            slaved_midedges=f.remesh_slaved_midedges,
                                                            mesh_equation=f.remesh_mesh_equation)[0],
                              needs_remesh, on_remesh)
-        steps = path.steps(start_value, stop_value, rules)
+        steps = path.steps(start_value, stop_value, rules, after_step=after_step)
     error = None
     curve_start = time.perf_counter()
     try:
@@ -331,6 +406,7 @@ def run(cfg, run) -> dict:
                "first_unstable_collar_radius_nm": next((r["collar_radius_nm"] for r in rows if not r.get("stable", 1)),
                                                        None),
                "remeshes": path.remeshes if path is not None else [],
+               "follow": k.follow, "critical_points": criticals, "saddle_exits": exits,
                "stopped": str(error) if error else ""}
     if run.is_root:
         (run.path / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
@@ -402,6 +478,10 @@ def plot(run_dir: Path, cfg, figures: bool = True) -> dict:
         unstable = s3["stable"] < 0.5
         if np.any(unstable):
             a_load.plot(c3[unstable], s3["line_load_pN_per_nm"][unstable], "rx", ms=7, label="3D unstable")
+        if "left_saddle" in s3 and np.any(s3["left_saddle"] > 0.5):
+            moved = s3["left_saddle"] > 0.5
+            a_load.plot(c3[moved], s3["line_load_pN_per_nm"][moved], "g*", ms=10,
+                        label="3D: left a saddle (viscous relaxation)")
         a_eig, a_count = axes[0, 2], axes[1, 2]
         for n in np.unique(s3["lowest_mode_n"]).astype(int):
             sel = s3["lowest_mode_n"] == n
@@ -419,10 +499,58 @@ def plot(run_dir: Path, cfg, figures: bool = True) -> dict:
         ax.set_xlabel("constriction (nm)")
         ax.legend(fontsize=8)
         ax.grid(alpha=0.3)
+    summary_path = run_dir / "summary.json"
+    criticals = json.loads(summary_path.read_text()).get("critical_points", []) if summary_path.exists() else []
+    for point in criticals:
+        a_load.plot([point["constriction_nm"]], [point["line_load_pN_per_nm"]], "kD", ms=7, mfc="none",
+                    label=f"critical point (n = {point['mode_at_unstable_end']['n']})")
+    a_load.legend(fontsize=8)
     fig.suptitle(cfg.study.title, fontsize=10)
     fig.tight_layout()
     target = fig_dir / "neck3d_curves.png"
     fig.savefig(target, dpi=120)
     plt.close(fig)
-    out["figures"] = [str(p) for p in existing([target])]
+    figures = [target]
+    if checked:
+        figures.append(_plot_against_collar_radius(fig_dir, cfg, s3, sa, criticals))
+    out["figures"] = [str(p) for p in existing(figures)]
     return out
+
+
+def _plot_against_collar_radius(fig_dir: Path, cfg, s3, sa, criticals) -> Path:
+    """Line load and bending energy against the collar radius (the controlled quantity: 3D and round
+    path compared at the same collar, where a buckled neck's pinch radius mixes its flattening and its
+    sideways shift with its narrowing), unstable states crossed, the critical points marked; and the
+    collar ring's half least width and centroid offset (how far the neck really narrowed, and moved)."""
+    import numpy as np
+    import matplotlib.pyplot as plt
+
+    fig, (a_load, a_energy, a_ring) = plt.subplots(1, 3, figsize=(14.5, 4.2))
+    r3, unstable = s3["collar_radius_nm"], s3["stable"] < 0.5
+    for ax, key, label in ((a_load, "line_load_pN_per_nm", "line load P·h (pN/nm)"),
+                           (a_energy, "bending_energy_pNnm", "bending energy (pN·nm)")):
+        ax.plot(r3, s3[key], "o-", ms=3, label="3D")
+        if np.any(unstable):
+            ax.plot(r3[unstable], s3[key][unstable], "rx", ms=7, label="3D unstable")
+        if sa is not None:
+            ax.plot(sa["collar_radius_nm"], sa[key], "k--", label="axisymmetric (round)")
+        for point in criticals:
+            ax.plot([point["collar_radius_nm"]], [point[key]], "kD", ms=7, mfc="none",
+                    label=f"critical point (n = {point['mode_at_unstable_end']['n']})")
+        ax.set_ylabel(label)
+    if "ring_half_min_width_nm" in s3:
+        a_ring.plot(r3, s3["ring_half_min_width_nm"], "o-", ms=3, label="collar ring: half least width")
+        a_ring.plot(r3, s3["pinch_radius_nm"], "s-", ms=3, label="pinch radius (from the axis)")
+        a_ring.plot(r3, s3["ring_centre_offset_nm"], "^-", ms=3, label="collar ring: centroid off the axis")
+        a_ring.set_ylabel("nm")
+    for ax in (a_load, a_energy, a_ring):
+        ax.set_xlabel("collar radius (nm)")
+        ax.invert_xaxis()
+        ax.legend(fontsize=8)
+        ax.grid(alpha=0.3)
+    fig.suptitle(f"{cfg.study.title}: against the collar radius", fontsize=10)
+    fig.tight_layout()
+    target = fig_dir / "neck3d_collar_radius.png"
+    fig.savefig(target, dpi=120)
+    plt.close(fig)
+    return target

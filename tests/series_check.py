@@ -8,7 +8,7 @@ import pytest
 #: the per-step physical measures of series_3d.csv that must not depend on the partition
 NECK_PHYSICAL = ("line_load_pN_per_nm", "pressure_pN_per_nm2", "collar_radius_nm", "pinch_radius_nm",
                  "bending_energy_pNnm", "axial_force_pN", "ring_max_radius_nm", "ring_min_radius_nm",
-                 "min_element_quality", "mean_element_quality")
+                 "min_element_quality", "mean_element_quality", "ring_half_min_width_nm")
 
 
 def read_series(path) -> list[dict]:

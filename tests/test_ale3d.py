@@ -396,13 +396,11 @@ def test_short_tube_relaxes_onto_the_buckled_branch():
     """Branch switching past the bifurcation (solvers/relaxation.py; benchmarks/ale3d.md, "The buckled
     branch"): the L = 40 nm fixed-area tube, round by radius control to a collar radius of 18.5 nm (mesh
     equation "normal": the harmonic one's soft tangential mode stops the round path at 19.0 nm), is a saddle
-    there; seeded with 0.2 nm of its most negative mode, the viscous flow under radius control ends on a
+    there; seeded with 0.2 nm of its most negative mode (leave_saddle), the viscous flow under radius control ends on a
     stable, flattened neck (n = 2) that needs less collar load: measured 4.340 against the round state's
     5.282 pN/nm (ratio 0.822), ring 15.83–21.18 nm, bending energy 1534 against 1572 pN·nm."""
-    import numpy as np
-
     from solvers.continuation import StepRules, natural_parameter
-    from solvers.relaxation import RelaxationRules, relax
+    from solvers.relaxation import leave_saddle
     from studies import neck3d
 
     cfg = load_config("neck3d_tube_quick", ['fem.formulation="ale"', 'collar.direction="normal"',
@@ -419,17 +417,9 @@ def test_short_tube_relaxes_onto_the_buckled_branch():
     round_state = model.record(neck3d.NECK_WINDOW)
     round_inertia = model.stability()
     assert not round_inertia.stable and round_inertia.excess >= 2
-    modes = model.softest_modes(4, target=-0.05, vectors=True)
-    seed = min(modes, key=lambda m: m["theta"])
-    assert seed["theta"] < 0 and seed["mode_number"] == 2
-    phi = seed["vector"].array_r.copy()
-    for m in modes:
-        m["vector"].destroy()
-    phi[model.fixed_dofs] = 0.0
-    phi /= np.max(np.abs(np.sum(phi.reshape(-1, 3) * model.N.x.array.reshape(-1, 3), axis=1)))
-    model.w.x.array[:] += 0.2 * phi
-    result = relax(model, RelaxationRules(initial=4.0 * abs(seed["theta"])))
-    assert result.converged, result.reason
+    out = leave_saddle(model, seed=0.2, friction=4.0)
+    assert out.theta < 0 and out.mode_number == 2
+    assert out.converged, out.flow.reason
     buckled = model.record(neck3d.NECK_WINDOW)
     assert model.stability().stable
     assert model.ring_radius() == pytest.approx(target, abs=1e-6)         # the collar radius held
@@ -437,5 +427,6 @@ def test_short_tube_relaxes_onto_the_buckled_branch():
     assert buckled["line_load_pN_per_nm"] < 0.9 * round_state["line_load_pN_per_nm"]
     assert buckled["bending_energy_pNnm"] < round_state["bending_energy_pNnm"]
     assert buckled["ring_max_radius_nm"] - buckled["ring_min_radius_nm"] > 4.0      # round: 0.04 nm
+    assert buckled["ring_centre_offset_nm"] < 0.5           # flattened, still about the axis (measured 0.08 nm)
     amplitudes = {n: buckled[f"mode{n}_amplitude"] for n in range(1, 7)}
     assert max(amplitudes, key=amplitudes.get) == 2

@@ -125,7 +125,6 @@ def test_ufl_band_is_the_numpy_band_on_a_3d_surface():
     import math
 
     import numpy as np
-    import ufl
     from dolfinx import fem
     from petsc4py import PETSc
 

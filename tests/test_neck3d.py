@@ -94,6 +94,12 @@ def test_unpinched_tube_is_an_equilibrium(quick_tube):
     rec = model.record()
     assert rec["collar_radius_nm"] == pytest.approx(cfg.geometry.radius, rel=1e-3)
     assert max(rec[f"mode{n}_amplitude"] for n in range(1, 7)) < 5e-4
+    # a round ring on the axis: its centroid within 2·(n = 1 amplitude)·R, its half least width that of
+    # the ring's polygon of nodes (R cos(π/N) flat to flat, up to R)
+    assert rec["ring_centre_offset_nm"] < 2 * 5e-4 * cfg.geometry.radius
+    nodes = model.comm.allreduce(len(model._ring_points()))
+    polygon = cfg.geometry.radius * math.cos(math.pi / nodes)
+    assert polygon * (1 - 1e-3) <= rec["ring_half_min_width_nm"] <= cfg.geometry.radius * (1 + 1e-3)
     assert abs(rec["area_error"]) < 1e-8
     exact = math.pi * cfg.membrane.kappa / cfg.geometry.radius + 2 * math.pi * cfg.membrane.sigma * cfg.geometry.radius
     assert rec["axial_force_pN"] == pytest.approx(exact, rel=5e-3)

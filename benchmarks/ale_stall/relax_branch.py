@@ -32,11 +32,10 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import numpy as np
-from mpi4py import MPI
 
 from constrict.config import load_config
 from solvers.continuation import StepRules, natural_parameter
-from solvers.relaxation import RelaxationRules, relax
+from solvers.relaxation import leave_saddle
 from solvers.remesh import remesh, settle
 from studies import neck3d
 from report import describe_state
@@ -90,14 +89,9 @@ def describe(label: str):
                  "round_line_load_same_pinch": round_load, "round_bending_same_pinch": round_bending})
     ring = np.concatenate(comm.allgather(model._ring_points()))
     rings.append(ring[np.argsort(np.arctan2(ring[:, 1], ring[:, 0]))])
-    # off the axis the pinch radius (a circle centred on the axis) mixes the neck's shift with its narrowing:
-    # the ring's centroid offset, and its half least width (the least caliper width over directions, halved)
-    centre = ring[:, :2].mean(axis=0)
-    angles = np.linspace(0.0, np.pi, 360, endpoint=False)
-    widths = np.ptp(ring[:, :2] @ np.stack([np.cos(angles), np.sin(angles)]), axis=0)
-    rows[-1].update(ring_centre_offset_nm=float(np.hypot(*centre)), ring_half_min_width_nm=float(widths.min() / 2))
-    print(f"  ring centroid {rows[-1]['ring_centre_offset_nm']:.3f} nm off the axis, half least width "
-          f"{rows[-1]['ring_half_min_width_nm']:.3f} nm", flush=True)
+    rows[-1].update(ring_centre_offset_nm=rec["ring_centre_offset_nm"], ring_half_min_width_nm=rec["ring_half_min_width_nm"])
+    print(f"  ring centroid {rec['ring_centre_offset_nm']:.3f} nm off the axis, half least width "
+          f"{rec['ring_half_min_width_nm']:.3f} nm", flush=True)
     if out_path and comm.rank == 0:
         np.savez(Path(out_path).with_suffix(".rings.npz"), *rings)
         with open(out_path, "w", newline="") as fh:
@@ -108,33 +102,17 @@ def describe(label: str):
 
 
 def seed_and_relax(label: str) -> bool:
-    """Add ``sign``·``seed``·φ (φ the most negative mode, n ≠ 0 under radius control; largest normal
-    displacement 1 nm) and relax to a stable state; prints the modes found and the flow. False if there is
-    no negative mode or the flow fails."""
-    modes = model.softest_modes(4, target=-0.05, vectors=True)
-    for m in modes:
-        print(f"  mode θ {m['theta']:+.4e} pN/nm³, n = {m['mode_number']}, normal fraction {m['normal_fraction']:.2f}, "
-              f"z̄ {m['axial_centre_nm']:.1f} nm")
-    # the modes are the pressure-control spectrum (no border); radius control removes the mean radius's change,
-    # so there the n = 0 modes do not count (the collar radius is the ring's mean radius)
-    candidates = [m for m in modes if m["mode_number"] != 0] if model.control == "radius" else modes
-    seed_mode = min(candidates or modes, key=lambda m: m["theta"])
-    owned = seed_mode["vector"].getLocalSize()
-    phi = seed_mode["vector"].array_r.copy()
-    for m in modes:
-        m["vector"].destroy()
-    if seed_mode["theta"] >= 0:
+    """Leave the saddle along its most negative mode (solvers.relaxation.leave_saddle: ``sign``·``seed`` nm
+    of it, friction ``friction``·|θ|) to a stable state; False if there is no negative mode or the flow
+    fails."""
+    exit_ = leave_saddle(model, sign * seed, friction, progress=progress)
+    if exit_.flow is None:
         print(f"{label}: no negative mode among the four nearest −0.05 pN/nm³", flush=True)
         return False
-    phi[model.fixed_dofs[model.fixed_dofs < owned]] = 0.0
-    normal = np.abs(np.sum(phi.reshape(-1, 3) * model.N.x.array.reshape(-1, 3)[: owned // 3], axis=1))
-    phi /= comm.allreduce(float(normal.max()), op=MPI.MAX)
-    model.w.x.array[:owned] += sign * seed * phi
-    model.w.x.scatter_forward()
-    result = relax(model, RelaxationRules(initial=friction * abs(seed_mode["theta"])), progress=progress)
-    print(f"{label} relaxation: {'converged' if result.converged else 'FAILED: ' + result.reason} after "
-          f"{result.steps} steps, largest normal motion {result.travel:.3f} nm", flush=True)
-    return result.converged
+    print(f"{label} relaxation from θ {exit_.theta:+.4e} pN/nm³ (n = {exit_.mode_number}): "
+          f"{'converged' if exit_.converged else 'FAILED: ' + exit_.flow.reason} after {exit_.flow.steps} steps, "
+          f"largest normal motion {exit_.flow.travel:.3f} nm", flush=True)
+    return exit_.converged
 
 
 def progress(entry):

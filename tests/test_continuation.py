@@ -1,0 +1,135 @@
+"""solvers.continuation.natural_parameter on a toy problem whose answer is known at every load."""
+from dataclasses import dataclass
+
+from solvers.continuation import StepRules, natural_parameter
+
+
+@dataclass
+class _Result:
+    converged: bool
+    iterations: int = 1
+    reason_name: str = "diverged"
+
+
+class TwoBranches:
+    """x(t) on one of two branches, x = t (branch 0) or x = −t (branch 1); a solve keeps the branch of its
+    initial guess (the state the predictor restored) and fails at the loads in ``fail_at`` once each."""
+
+    def __init__(self, fail_at=()):
+        self.x, self.fail_at = 0.0, set(fail_at)
+        self.predicted_from = []          # per predict: the loads and states of the history it was given
+
+    def branch(self) -> int:
+        return 1 if self.x < 0 else 0
+
+    def save(self):
+        return self.x
+
+    def restore(self, snapshot):
+        self.x = snapshot
+
+    def predict(self, t_new, history):
+        self.predicted_from.append(list(history))
+        self.restore(history[-1][1])
+
+    def solve_at(self, t):
+        if t in self.fail_at:
+            self.fail_at.discard(t)
+            self.x = float("nan")             # a failed solve leaves garbage behind
+            return _Result(False)
+        self.x = -t if self.branch() else t
+        return _Result(True)
+
+
+def test_a_state_moved_by_after_step_is_the_one_the_path_goes_on_from():
+    """after_step moves the state at t = 2 to the other branch (x = −2): the next steps start from it
+    (x = −t from then on), the predictor's history holds only that state (no secant across the two branches),
+    and a failed step restores it, not the state the solve had found before the move."""
+    problem = TwoBranches(fail_at={3.0})
+
+    def switch(step) -> bool:
+        if step.load == 2.0:
+            problem.x = -problem.x
+            return True
+        return False
+
+    steps = [(step.load, problem.x) for step in natural_parameter(problem, 0.0, 5.0, StepRules(1.0, 0.1, 1.0),
+                                                                   after_step=switch)]
+    assert steps[:3] == [(1.0, 1.0), (2.0, -2.0), (2.5, -2.5)]
+    assert steps[-1] == (5.0, -5.0) and all(x == -t for t, x in steps[1:])
+    # the step from 2 to 3 (failed) and its retry to 2.5 both predicted from the moved state alone
+    assert problem.predicted_from[2] == [(2.0, -2.0)]
+    assert problem.predicted_from[3] == [(2.0, -2.0)]
+    assert problem.predicted_from[4] == [(2.0, -2.0), (2.5, -2.5)]
+
+
+def test_without_after_step_the_history_keeps_the_last_two_states():
+    problem = TwoBranches()
+    loads = [step.load for step in natural_parameter(problem, 0.0, 3.0, StepRules(1.0, 0.1, 1.0))]
+    assert loads == [1.0, 2.0, 3.0]
+    assert problem.predicted_from[-1] == [(1.0, 1.0), (2.0, 2.0)]
+
+
+class LinearCritical:
+    """x = t on a path whose test function θ(t) = t − 0.7 is positive (stable) above t = 0.7; a solve at a
+    load in ``fail_at`` does not converge."""
+
+    def __init__(self, fail_at=()):
+        self.x, self.load, self.fail_at, self.solved = 0.0, 0.0, set(fail_at), []
+
+    def save(self):
+        return (self.x, self.load)
+
+    def restore(self, snapshot):
+        self.x, self.load = snapshot
+
+    def predict(self, t_new, history):
+        self.restore(history[-1][1])
+
+    def solve_at(self, t):
+        self.solved.append(t)
+        if t in self.fail_at:
+            return _Result(False)
+        self.x, self.load = t, t
+        return _Result(True)
+
+    def probe(self):
+        from solvers.critical import Probe
+
+        theta = self.x - 0.7
+        return Probe(theta > 0, theta, {"twice_x": 2 * self.x}, {"n": 2})
+
+
+def test_locate_critical_finds_the_zero_of_a_linear_test_function():
+    """A linear θ: the secant across any bracket is exact, 0.7, and the record is interpolated to it; four
+    halvings of [0.5, 1.0] leave the bracket [0.6875, 0.71875]; the problem ends at the unstable end given."""
+    from solvers.critical import locate_critical
+
+    problem = LinearCritical()
+    found = locate_critical(problem, (1.0, (1.0, 1.0)), (0.5, (0.5, 0.5)), problem.probe, halvings=4)
+    assert problem.solved == [0.75, 0.625, 0.6875, 0.71875]
+    assert (found.unstable_load, found.stable_load) == (0.6875, 0.71875)
+    assert found.estimate == "secant of θ"
+    assert abs(found.load - 0.7) < 1e-12 and abs(found.record["twice_x"] - 1.4) < 1e-12
+    assert found.unstable_end.mode == {"n": 2} and found.failed_solves == 0
+    assert problem.save() == (0.5, 0.5)
+
+
+def test_locate_critical_keeps_the_bracket_when_a_midpoint_fails():
+    from solvers.critical import locate_critical
+
+    problem = LinearCritical(fail_at={0.625})
+    found = locate_critical(problem, (1.0, (1.0, 1.0)), (0.5, (0.5, 0.5)), problem.probe, halvings=4)
+    assert problem.solved == [0.75, 0.625]
+    assert (found.unstable_load, found.stable_load) == (0.5, 0.75) and found.failed_solves == 1
+    assert abs(found.load - 0.7) < 1e-12
+
+
+def test_locate_critical_refuses_ends_of_the_same_verdict():
+    import pytest
+
+    from solvers.critical import locate_critical
+
+    problem = LinearCritical()
+    with pytest.raises(ValueError, match="a stable and an unstable end"):
+        locate_critical(problem, (1.0, (1.0, 1.0)), (0.8, (0.8, 0.8)), problem.probe)
