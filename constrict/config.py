@@ -669,6 +669,11 @@ class Neck3dFemSection:
     mesh_rotation: float = param(0.0, type=float, units="degrees", ge=0.0, le=360.0,
                                  doc="turn the chart geometry about the axis before meshing (another mesh "
                                      "of the same surface; a check of mesh orientation)")
+    mesh_symmetry: int = param(0, type=int, ge=0, le=64,
+                               doc="0: gmsh meshes the whole chart; N >= 3: the chart mesh is N turned copies of one "
+                                   "sector, so the discrete problem keeps the tube's N-fold symmetry and a round "
+                                   "state stays round (no imperfection from the mesh: a bifurcation is a clean one); "
+                                   "a remesh builds a mesh without it")
     penalty_alpha: float = param(8.0, type=float, gt=0.0, le=1e3, doc="C0 interior-penalty α")
     formulation: str = param("lagrangian", type=str, choices=("lagrangian", "ale"),
                              doc='"lagrangian": the mesh is the material (area multiplier λ, shear '
@@ -769,6 +774,8 @@ class Neck3dConfig:
             raise ConfigError(f"control.max_step = {k.max_step:g} must be >= control.initial_step = {k.initial_step:g}")
         if f.collar_mesh_size > f.mesh_size:
             raise ConfigError(f"fem.collar_mesh_size = {f.collar_mesh_size:g} must be <= fem.mesh_size = {f.mesh_size:g} (nm)")
+        if f.mesh_symmetry in (1, 2):
+            raise ConfigError(f"fem.mesh_symmetry = {f.mesh_symmetry} must be 0 (none) or at least 3 sectors")
         if f.formulation == "ale" and c.direction != "normal":
             raise ConfigError(f'fem.formulation = "ale" needs collar.direction = "normal" (got "{c.direction}": a '
                               "radial band has a tangential part, which a fluid with a uniform tension cannot carry "

@@ -154,7 +154,7 @@ RING = 20
 
 
 def ring_annulus_chart(inner_radius: float, outer_radius: float, size, rings=(),
-                       comm=MPI.COMM_WORLD, rotation: float = 0.0) -> Chart:
+                       comm=MPI.COMM_WORLD, rotation: float = 0.0, symmetry: int = 0) -> Chart:
     """Annulus chart whose mesh follows the circles ``rings`` (chart radii), with a size function.
 
     ``size(ρ)`` is the element size in the chart at chart radius ρ (a Python
@@ -167,30 +167,48 @@ def ring_annulus_chart(inner_radius: float, outer_radius: float, size, rings=(),
     origin before meshing: the circles' seams move, so gmsh builds another
     mesh of the same chart (a check that no result depends on the mesh's
     orientation about the axis).
+
+    ``symmetry`` N ≥ 3: the mesh is N copies of the mesh of one sector (angle
+    2π/N), turned about the origin (gmsh periodic meshes of the sector's
+    surfaces and curves): a mesh with the N-fold rotational symmetry of the
+    annulus, so that a problem posed on it keeps that symmetry exactly (a
+    round state stays round: no imperfection from the mesh). 0: gmsh meshes
+    the whole annulus at once (no symmetry).
     """
     rings = sorted(float(r) for r in rings)
     if not 0.0 < inner_radius < outer_radius:
         raise ValueError(f"annulus needs 0 < inner_radius < outer_radius, got {inner_radius}, {outer_radius}")
     if any(not inner_radius < r < outer_radius for r in rings):
         raise ValueError(f"rings {rings} must lie inside the annulus ({inner_radius}, {outer_radius})")
+    if symmetry and symmetry < 3:
+        raise ValueError(f"symmetry must be 0 or at least 3 sectors, got {symmetry}")
     gmsh = _gmsh_session()
     gmsh.model.add("ring_annulus")
     occ = gmsh.model.occ
-    outer = occ.addDisk(0, 0, 0, outer_radius, outer_radius)
-    hole = occ.addDisk(0, 0, 0, inner_radius, inner_radius)
-    annulus, _ = occ.cut([(2, outer)], [(2, hole)])
-    circles = [(1, occ.addCircle(0, 0, 0, r)) for r in rings]
-    if circles:
-        occ.fragment(annulus, circles)
+    circle_radii = [inner_radius, *rings, outer_radius]
+    if symmetry:
+        _symmetric_annulus(gmsh, circle_radii, int(symmetry))
+    else:
+        outer = occ.addDisk(0, 0, 0, outer_radius, outer_radius)
+        hole = occ.addDisk(0, 0, 0, inner_radius, inner_radius)
+        annulus, _ = occ.cut([(2, outer)], [(2, hole)])
+        circles = [(1, occ.addCircle(0, 0, 0, r)) for r in rings]
+        if circles:
+            occ.fragment(annulus, circles)
     if rotation:
         occ.rotate(occ.getEntities(2), 0, 0, 0, 0, 0, 1, float(rotation))
     occ.synchronize()
+    if symmetry:
+        _make_periodic(gmsh, int(symmetry), float(rotation))
     surfaces = gmsh.model.getEntities(2)
     gmsh.model.addPhysicalGroup(2, [s[1] for s in surfaces], SURFACE)
     groups = {INNER: [], OUTER: [], **{RING + k: [] for k in range(len(rings))}}
     for _, tag in gmsh.model.getEntities(1):
+        ends = [gmsh.model.getValue(0, p, []) for _, p in gmsh.model.getBoundary([(1, tag)], oriented=False)]
+        if ends and abs(np.hypot(*ends[0][:2]) - np.hypot(*ends[-1][:2])) > 1e-9 * outer_radius:
+            continue                   # a sector's radial edge (symmetry): on no circle
         bb = gmsh.model.getBoundingBox(1, tag)
-        radius = max(abs(bb[0]), abs(bb[3]), abs(bb[1]), abs(bb[4]))
+        radius = np.hypot(*ends[0][:2]) if ends else max(abs(bb[0]), abs(bb[3]), abs(bb[1]), abs(bb[4]))
         named = [(abs(radius - inner_radius), INNER), (abs(radius - outer_radius), OUTER)]
         named += [(abs(radius - r), RING + k) for k, r in enumerate(rings)]
         groups[min(named)[1]].append(tag)
@@ -207,5 +225,52 @@ def ring_annulus_chart(inner_radius: float, outer_radius: float, size, rings=(),
     if hasattr(gmsh.model.mesh, "removeSizeCallback"):
         gmsh.model.mesh.removeSizeCallback()
     gmsh.model.remove()
-    log.info("ring annulus chart: %d cells, %d rings", mesh.topology.index_map(2).size_global, len(rings))
+    log.info("ring annulus chart: %d cells, %d rings%s", mesh.topology.index_map(2).size_global, len(rings),
+             f", {symmetry}-fold symmetric" if symmetry else "")
     return Chart(mesh, facet_tags, inner_radius, outer_radius)
+
+
+def _symmetric_annulus(gmsh, radii: list, sectors: int):
+    """The annulus between radii[0] and radii[-1], cut by the circles radii[1:-1], as ``sectors`` copies of
+    one sector (angle 2π/sectors: its arcs, radial edges and surfaces) turned about the origin and glued."""
+    occ = gmsh.model.occ
+    angle = 2 * np.pi / sectors
+    centre = occ.addPoint(0, 0, 0)
+    first = [occ.addPoint(r, 0, 0) for r in radii]
+    last = [occ.addPoint(r * np.cos(angle), r * np.sin(angle), 0) for r in radii]
+    arcs = [occ.addCircleArc(a, centre, b) for a, b in zip(first, last)]
+    edge0 = [occ.addLine(first[i], first[i + 1]) for i in range(len(radii) - 1)]
+    edge1 = [occ.addLine(last[i], last[i + 1]) for i in range(len(radii) - 1)]
+    sector = [(2, occ.addPlaneSurface([occ.addCurveLoop([edge0[i], arcs[i + 1], -edge1[i], -arcs[i]])]))
+              for i in range(len(radii) - 1)]
+    occ.remove([(0, centre)])
+    pieces = list(sector)
+    for k in range(1, sectors):
+        copy = occ.copy(sector)
+        occ.rotate(copy, 0, 0, 0, 0, 0, 1, k * angle)
+        pieces += copy
+    occ.fragment(pieces, [])          # glue the copies along their shared edges
+
+
+def _make_periodic(gmsh, sectors: int, rotation: float):
+    """Every curve and surface of sector k ≥ 1 meshed as the turned copy of its sector-0 counterpart
+    (gmsh periodic meshes; entities matched by the angle and radius of their centre of mass; sector 0
+    starts at the angle ``rotation``)."""
+    occ = gmsh.model.occ
+    angle = 2 * np.pi / sectors
+    for dim in (1, 2):
+        classes = {}
+        for _, tag in gmsh.model.getEntities(dim):
+            x, y, _ = occ.getCenterOfMass(dim, tag)
+            phi, radius = (np.arctan2(y, x) - rotation) % (2 * np.pi), np.hypot(x, y)
+            on_edge = abs(phi / angle - round(phi / angle)) < 1e-6        # a radial edge between sectors
+            k = round(phi / angle) % sectors if on_edge else int(phi // angle)
+            classes.setdefault((on_edge, round(radius, 6)), {})[k] = tag
+        for key, by_sector in classes.items():
+            if sorted(by_sector) != list(range(sectors)):
+                raise RuntimeError(f"symmetric chart: entities of dimension {dim} at {key} are not one per sector")
+            for k, tag in by_sector.items():
+                if k:
+                    c, s = np.cos(k * angle), np.sin(k * angle)
+                    gmsh.model.mesh.setPeriodic(dim, [tag], [by_sector[0]],
+                                                [c, -s, 0, 0, s, c, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1])

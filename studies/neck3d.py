@@ -6,7 +6,13 @@ load (with its shear relaxation: the start is the discrete equilibrium),
 then follows the collar radius down to ``control.radius_min`` (radius
 control, bordered Newton; or the pressure up to ``control.pressure_max``),
 and, unless ``study.compare_axisym = false``, traces the axisymmetric curve of
-the *same* problem (:func:`solvers.axisym_neck.trace_constriction`).
+the *same* problem (:func:`solvers.axisym_neck.trace_constriction`). With
+``control.stability`` every step is checked (issue #8): the first unstable
+state after a stable one gives a critical point (:mod:`solvers.critical`,
+``control.critical_halvings``), and with ``control.follow = "stable"`` an
+unstable state is left along its most negative mode by viscous relaxation
+(:func:`solvers.relaxation.leave_saddle`): the path goes on along the
+stable (buckled) branch.
 
 The tube (model.md §2, case 2; the study's Fig. S4 geometry): cylinder R, L,
 both ends clamped (u = 0: fixed height and radius, normal held radial), area
@@ -75,7 +81,8 @@ def build_model(cfg, comm=None):
     kwargs = {} if comm is None else {"comm": comm}
     chart = charts.ring_annulus_chart(1.0, profile.outer_chart_radius, profile.chart_size(_size_function(cfg)),
                                       rings=[float(profile.chart_radius(c.position))],
-                                      rotation=math.radians(cfg.fem.mesh_rotation), **kwargs)
+                                      rotation=math.radians(cfg.fem.mesh_rotation),
+                                      symmetry=cfg.fem.mesh_symmetry, **kwargs)
     edges = {charts.INNER: shell3d.EdgeCondition(), charts.OUTER: shell3d.EdgeCondition()}
     collar = dict(position=c.position, width=c.height, edge_width=c.edge_width, direction=c.direction,
                   nominal_height=c.height)

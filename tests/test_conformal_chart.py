@@ -42,3 +42,36 @@ def test_conformal_chart_meshes_the_surface_at_the_requested_size(neck):
     assert (edges.max(axis=1) / wanted).max() < 1.4
     # the collar ring at the neck (r = 4 nm) is a chain of mesh edges, n of them (2π·4/32 < 2 nm)
     assert abs(len(chart.facet_tags.find(charts.RING)) - around) <= 2
+
+
+@pytest.mark.parametrize("rotation", [0.0, 0.3])
+def test_symmetric_chart_is_its_own_turn_by_one_sector(rotation):
+    """ring_annulus_chart(symmetry = 8): turning the mesh's nodes by 2π/8 about the origin gives the same
+    nodes (to round-off; measured 8e-15), the edges are tagged as without symmetry (all INNER and OUTER
+    facets on their circles, the ring's facets on the ring), and a ring facet count divisible by 8; the
+    mesh gmsh makes of the whole annulus is not symmetric (the check can fail)."""
+    from scipy.spatial import cKDTree
+
+    def size(rho):
+        return 0.15 * max(1.0, rho) ** 0.5
+
+    def mismatch(chart, sectors):
+        x = chart.mesh.geometry.x[:, :2]
+        c, s = math.cos(2 * math.pi / sectors), math.sin(2 * math.pi / sectors)
+        return float(cKDTree(x).query(x @ np.array([[c, s], [-s, c]]))[0].max())
+
+    comm = MPI.COMM_SELF
+    chart = charts.ring_annulus_chart(1.0, 8.0, size, rings=[3.0], comm=comm, rotation=rotation, symmetry=8)
+    assert mismatch(chart, 8) < 1e-12
+    from dolfinx import fem
+
+    V = compat.lagrange_space(chart.mesh, 1)
+    x = V.tabulate_dof_coordinates()[:, :2]
+    chart.mesh.topology.create_connectivity(1, 2)
+    for value, radius in ((charts.INNER, 1.0), (charts.OUTER, 8.0), (charts.RING, 3.0)):
+        facets = compat.tag_indices(chart.facet_tags, value)
+        assert len(facets) > 0 and len(facets) % 8 == 0
+        vertices = fem.locate_dofs_topological(V, 1, facets)
+        assert np.allclose(np.hypot(x[vertices, 0], x[vertices, 1]), radius, atol=1e-9)
+    whole = charts.ring_annulus_chart(1.0, 8.0, size, rings=[3.0], comm=comm)
+    assert mismatch(whole, 8) > 1e-3
