@@ -310,7 +310,12 @@ def run(cfg, run) -> dict:
             return False
         run.log.info("step %d: collar radius %.4f nm is unstable (excess %d): leaving the saddle", step.index,
                      model.ring_radius(), here.mode["excess"])
-        out = leave_saddle(model, k.saddle_seed, k.saddle_friction)
+        def flow_progress(entry):
+            run.log.info("  flow step %d: friction %.3g pN/nm³, Newton %d, moved %.3e nm (in all %.3f nm)",
+                         entry["step"], entry["friction_pN_per_nm3"], entry["iterations"], entry["step_motion_nm"],
+                         entry["travel_nm"])
+
+        out = leave_saddle(model, k.saddle_seed, k.saddle_friction, progress=flow_progress)
         flow = out.flow
         exits.append({"step": step.index, "collar_radius_nm": model.ring_radius(), "theta_pN_per_nm3": out.theta,
                       "mode_n": out.mode_number, "converged": out.converged, "flow_steps": flow.steps if flow else 0,
