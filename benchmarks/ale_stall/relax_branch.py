@@ -33,12 +33,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import numpy as np
 
-from constrict.config import load_config
 from solvers.continuation import StepRules, natural_parameter
 from solvers.relaxation import leave_saddle
 from solvers.remesh import remesh, settle
 from studies import neck3d
-from report import describe_state
+from report import describe_state, fixed_area_tube
 
 args = dict(a.split("=", 1) for a in sys.argv[1:] if not a.startswith("set:"))
 extra = [a[4:] for a in sys.argv[1:] if a.startswith("set:")]
@@ -49,15 +48,7 @@ end, step = float(args.get("end", 17.0)), float(args.get("step", 0.125))
 out_path = args.get("out", "")
 quality = float(args.get("quality", 0.3))
 stay_stable = args.get("stay_stable", "1") == "1"
-cfg = load_config("neck3d_tube_quick", ['fem.formulation="ale"', 'collar.direction="normal"', 'geometry.tension="area"',
-                                        f"geometry.tube_length={length}", f"collar.position={length / 2}",
-                                        'fem.mesh_equation="normal"', "control.stability=false"] + extra)
-t0 = time.perf_counter()
-twin = neck3d.AxisymTwin.traced(cfg, 2.0)
-model = neck3d.build_model(cfg)
-assert model.solve_at(0.0).converged
-model.accept()
-model.set_control("radius")
+cfg, twin, model, t0 = fixed_area_tube(length, ['fem.mesh_equation="normal"'] + extra, 2.0)
 start = model.ring_radius()
 radius = start - round((start - radius) / 0.25) * 0.25      # whole steps of 0.25 nm: no tiny last step
 for _ in natural_parameter(model, start, radius, StepRules(0.25, 1e-3, 0.25)):

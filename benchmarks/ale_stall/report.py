@@ -1,7 +1,29 @@
-"""Printing helpers shared by the ALE stall scripts."""
+"""Printing helpers shared by the ALE stall scripts, and the short fixed-area tube they study."""
 import time
 
 from studies import neck3d
+
+
+def fixed_area_tube(length: float, options: list, twin_min: float):
+    """The quick tube (``neck3d_tube_quick``) in ALE with a normal collar, area fixed (``geometry.tension =
+    "area"``), ``length`` nm long with the collar at mid-height, ``options`` (config overrides) on top;
+    solved unpinched, accepted and put under radius control. Returns (cfg, twin, model, t0): the twin is
+    the axisymmetric round path traced to ``twin_min`` nm, t0 the perf_counter before it."""
+    from constrict.config import load_config
+
+    cfg = load_config("neck3d_tube_quick", ['fem.formulation="ale"', 'collar.direction="normal"',
+                                            'geometry.tension="area"', f"geometry.tube_length={length}",
+                                            f"collar.position={length / 2}", "control.stability=false"] + options)
+    t0 = time.perf_counter()
+    twin = neck3d.AxisymTwin.traced(cfg, twin_min)
+    model = neck3d.build_model(cfg)
+    assert model.solve_at(0.0).converged
+    model.accept()
+    model.set_control("radius")
+    print(f"unpinched: r_c {model.ring_radius():.6f} nm, tension {float(model.tension.value):.6f} pN/nm, "
+          f"{model.num_dofs} dofs, mesh {cfg.fem.mesh_size}/{cfg.fem.collar_mesh_size} nm, "
+          f"{time.perf_counter() - t0:.0f} s", flush=True)
+    return cfg, twin, model, t0
 
 
 def print_stability(model, controls=("radius",)):
