@@ -10,36 +10,29 @@ one) on the reduced tangent's verdict (negative pivots beyond the constraint row
 ``bisect`` halvings. At both ends of the last bracket: line load, tension, bending energy and the
 eigenvalue θ nearest zero with its azimuthal number n (θ changes sign across the critical point).
 
+Pass ``set:fem.mesh_symmetry=8`` (and ``set:fem.mesh_equation="normal"``): on gmsh's mesh of the whole
+chart the round path carries the mesh's own small n = 2 part, and on a fine mesh a midpoint may converge
+onto the stable buckled branch, so that the bisection brackets the imperfect path's verdict
+(benchmarks/ale3d.md, "The critical point without mesh imperfection"). The study's own runs locate the
+critical point the same way (``control.critical_halvings``, solvers/critical.py).
+
 The buckled branch beyond: benchmarks/ale_stall/relax_branch.py.
 """
 import sys
-import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from constrict.config import load_config
 from solvers.continuation import ContinuationError, StepRules, natural_parameter
-from studies import neck3d
-from report import describe_state
+from report import describe_state, fixed_area_tube
 
 args = dict(a.split("=", 1) for a in sys.argv[1:] if not a.startswith("set:"))
 extra = [a[4:] for a in sys.argv[1:] if a.startswith("set:")]
 length = float(args.get("length", 40))
 hi, lo = float(args.get("hi", 19.25)), float(args.get("lo", 19.0))
 halvings = int(args.get("bisect", 6))
-cfg = load_config("neck3d_tube_quick", ['fem.formulation="ale"', 'collar.direction="normal"', 'geometry.tension="area"',
-                                        f"geometry.tube_length={length}", f"collar.position={length / 2}",
-                                        "control.stability=false", "fem.remesh_quality=0"] + extra)
-t0 = time.perf_counter()
-twin = neck3d.AxisymTwin.traced(cfg, float(args.get("twin_min", 15.0)))
-model = neck3d.build_model(cfg)
-assert model.solve_at(0.0).converged
-model.accept()
-model.set_control("radius")
-print(f"unpinched: r_c {model.ring_radius():.6f} nm, tension {float(model.tension.value):.6f} pN/nm, "
-      f"{model.num_dofs} dofs, {time.perf_counter() - t0:.0f} s", flush=True)
+cfg, twin, model, t0 = fixed_area_tube(length, ["fem.remesh_quality=0"] + extra, float(args.get("twin_min", 15.0)))
 
 
 def go(target: float, dr: float = 0.25):
