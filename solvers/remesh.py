@@ -329,9 +329,14 @@ class RemeshingPath:
         from solvers.continuation import ContinuationError, natural_parameter
 
         load, count, fresh = start, 0, False
+
+        def hook(step) -> bool:           # the caller's hook sees the step's index across remeshes
+            return after_step(dataclasses.replace(step, index=count + 1))
+
         while True:
             try:
-                for step in natural_parameter(self.model, load, stop, rules, after_step=after_step):
+                for step in natural_parameter(self.model, load, stop, rules,
+                                              after_step=hook if after_step is not None else None):
                     load, fresh, count = step.load, False, count + 1
                     rules = dataclasses.replace(rules, initial=step.step_size)
                     yield dataclasses.replace(step, index=count)

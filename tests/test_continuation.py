@@ -133,3 +133,24 @@ def test_locate_critical_refuses_ends_of_the_same_verdict():
     problem = LinearCritical()
     with pytest.raises(ValueError, match="a stable and an unstable end"):
         locate_critical(problem, (1.0, (1.0, 1.0)), (0.8, (0.8, 0.8)), problem.probe)
+
+
+def test_remeshing_path_hands_the_hook_the_index_across_remeshes(monkeypatch):
+    """RemeshingPath.steps passes after_step on with the step's index counted across remeshes (the index the
+    caller's rows carry), not natural_parameter's, which starts again on each new mesh."""
+    from solvers import remesh
+
+    class Toy(TwoBranches):
+        num_dofs = 1
+
+    monkeypatch.setattr(remesh, "settle", lambda new, load: new.solve_at(load))
+    seen = []
+
+    def hook(step):
+        seen.append(step.index)
+        return False
+
+    path = remesh.RemeshingPath(Toy(), lambda old: Toy(), lambda model: len(seen) == 2)
+    indices = [step.index for step in path.steps(0.0, 4.0, StepRules(1.0, 0.1, 1.0), after_step=hook)]
+    assert len(path.remeshes) == 1
+    assert indices == seen == [1, 2, 3, 4]
