@@ -297,11 +297,14 @@ def run(cfg, run) -> dict:
                 found = locate_critical(model, (previous[1], previous[2]), (step.load, model.save()), probe,
                                         k.critical_halvings, previous[3], here)
                 criticals.append({"step": step.index, **found.summary()})
-                run.log.info("critical point in [%.5f, %.5f] nm: %.5f nm (%s), line load %.5g pN/nm, mode n = %d "
-                             "(%s)", found.unstable_load, found.stable_load, found.load, found.estimate,
-                             found.record["line_load_pN_per_nm"], found.unstable_end.mode["n"],
-                             "a symmetry-breaking bifurcation" if found.unstable_end.mode["n"] else
-                             "axisymmetric: a limit point or an axisymmetric bifurcation")
+                if found.estimate == "secant of θ":
+                    kind = ("a symmetry-breaking bifurcation" if found.unstable_end.mode["n"] else
+                            "axisymmetric: a limit point or an axisymmetric bifurcation")
+                else:              # the mode nearest zero is not the one that went unstable
+                    kind = "the mode nearest zero keeps its sign: another one went unstable"
+                run.log.info("critical point in [%.5f, %.5f] nm: %.5f nm (%s), line load %.5g pN/nm, mode nearest "
+                             "zero n = %d (%s)", found.unstable_load, found.stable_load, found.load, found.estimate,
+                             found.record["line_load_pN_per_nm"], found.unstable_end.mode["n"], kind)
                 here = probe()                 # the factors are the last midpoint's
             else:
                 run.log.info("step %d: unstable after a remesh; the critical point is not located", step.index)
@@ -317,6 +320,8 @@ def run(cfg, run) -> dict:
 
         out = leave_saddle(model, k.saddle_seed, k.saddle_friction, progress=flow_progress)
         flow = out.flow
+        if criticals and criticals[-1]["step"] == step.index:     # the mode that went unstable there
+            criticals[-1].update(unstable_mode_n=out.mode_number, unstable_mode_theta_pN_per_nm3=out.theta)
         exits.append({"step": step.index, "collar_radius_nm": model.ring_radius(), "theta_pN_per_nm3": out.theta,
                       "mode_n": out.mode_number, "converged": out.converged, "flow_steps": flow.steps if flow else 0,
                       "travel_nm": flow.travel if flow else 0.0, "reason": flow.reason if flow else "no negative mode"})
@@ -515,7 +520,7 @@ def plot(run_dir: Path, cfg, figures: bool = True) -> dict:
     criticals = json.loads(summary_path.read_text()).get("critical_points", []) if summary_path.exists() else []
     for point in criticals:
         a_load.plot([point["constriction_nm"]], [point["line_load_pN_per_nm"]], "kD", ms=7, mfc="none",
-                    label=f"critical point (n = {point['mode_at_unstable_end']['n']})")
+                    label=f"critical point (n = {_critical_mode(point)})")
     a_load.legend(fontsize=8)
     fig.suptitle(cfg.study.title, fontsize=10)
     fig.tight_layout()
@@ -527,6 +532,12 @@ def plot(run_dir: Path, cfg, figures: bool = True) -> dict:
         figures.append(_plot_against_collar_radius(fig_dir, cfg, s3, sa, criticals))
     out["figures"] = [str(p) for p in existing(figures)]
     return out
+
+
+def _critical_mode(point: dict) -> int:
+    """The azimuthal number of the mode that went unstable at a critical point of summary.json: the saddle
+    exit's seed mode if the path left it there, else the mode nearest zero at the bracket's unstable end."""
+    return point.get("unstable_mode_n", point["mode_at_unstable_end"]["n"])
 
 
 def _plot_against_collar_radius(fig_dir: Path, cfg, s3, sa, criticals) -> Path:
@@ -548,7 +559,7 @@ def _plot_against_collar_radius(fig_dir: Path, cfg, s3, sa, criticals) -> Path:
             ax.plot(sa["collar_radius_nm"], sa[key], "k--", label="axisymmetric (round)")
         for point in criticals:
             ax.plot([point["collar_radius_nm"]], [point[key]], "kD", ms=7, mfc="none",
-                    label=f"critical point (n = {point['mode_at_unstable_end']['n']})")
+                    label=f"critical point (n = {_critical_mode(point)})")
         ax.set_ylabel(label)
     if "ring_half_min_width_nm" in s3:
         a_ring.plot(r3, s3["ring_half_min_width_nm"], "o-", ms=3, label="collar ring: half least width")

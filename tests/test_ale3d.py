@@ -433,14 +433,17 @@ def test_short_tube_relaxes_onto_the_buckled_branch():
 
 
 def test_buckling_quick_study_finds_the_bifurcation_and_follows_the_stable_branch(run_constrict, tmp_path):
-    """`constrict run neck3d_buckling_quick` (issue #8's quick study; 14 min, slow for its ALE JIT and its
-    stability checks): every step is checked; the first unstable state after a stable one gives one
-    critical point, located by bisection and the secant of θ (measured 19.0120 nm, line load 4.3978
-    pN/nm, n = 2; critical.py's own bisection gave 19.0114 nm and 4.3975), a symmetry-breaking one (n = 2 at
-    both ends of the bracket); that saddle (19.0008 nm) is left by the viscous flow (measured 9 steps), and
-    from there every recorded state is stable, flattened (n = 2 the ring's largest mode) and needs less
-    collar load than the round path at the same collar radius (measured 4.336 against 5.095 pN/nm at
-    18.5 nm, 4.056 against 5.524 at 18.0)."""
+    """`constrict run neck3d_buckling_quick` (issue #8's quick study, on the 8-fold symmetric mesh; 40 min on
+    a shared machine, slow for its ALE JIT and its stability checks): every step is checked; the first
+    unstable state after a stable one gives one critical point, located by bisection and the secant of θ
+    (measured 19.0275 nm, line load 4.3821 pN/nm, Λ −4.127 pN/nm; critical.py on the same mesh: 19.02755
+    nm, 4.38205), a symmetry-breaking one (n = 2 at both ends of the bracket); that saddle (19.0012 nm) is
+    left by the viscous flow along n = 2 (measured 12 steps), and every later saddle too (measured: one, at
+    18.25 nm, along n = 1, a second critical point in [18.251, 18.267] nm: the neck moves sideways, its ring
+    centroid 1.05 nm off the axis); every recorded
+    state is stable, and from the critical point on flattened (n = 2 amplitude above 0.04) and needing less
+    collar load than the round path at the same collar radius (measured 0.918 of it at 18.75 nm, 0.849 at
+    18.5, 0.791 at 18.25, 0.734 at 18.0)."""
     import csv
     import json
 
@@ -448,23 +451,28 @@ def test_buckling_quick_study_finds_the_bifurcation_and_follows_the_stable_branc
     assert res.returncode == 0, res.stderr[-3000:]
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert summary["stopped"] == "" and summary["follow"] == "stable"
-    (critical,) = summary["critical_points"]
+    # the first critical point is the round path's bifurcation; the buckled branch may lose stability
+    # again (measured: at 18.25–18.27 nm, to the sideways n = 1 mode, left by the flow)
+    critical = summary["critical_points"][0]
     assert critical["estimate"] == "secant of θ" and critical["failed_solves"] == 0
+    assert critical["unstable_mode_n"] == 2
     low, high = critical["bracket"]
     assert 18.9 < low < critical["collar_radius_nm"] < high < 19.1 and high - low < 0.02
     assert critical["theta_at_bracket"][0] < 0 < critical["theta_at_bracket"][1]
     assert critical["mode_at_unstable_end"]["n"] == critical["mode_at_stable_end"]["n"] == 2
-    (exit_,) = summary["saddle_exits"]
-    assert exit_["converged"] and exit_["mode_n"] == 2 and exit_["theta_pN_per_nm3"] < 0
+    exits = summary["saddle_exits"]
+    assert exits[0]["mode_n"] == 2 and exits[0]["collar_radius_nm"] < low      # the path's first unstable step
+    assert all(e["converged"] and e["theta_pN_per_nm3"] < 0 for e in exits)
     with open(tmp_path / "run" / "series_3d.csv", newline="") as fh:
         rows = list(csv.DictReader(fh))
     assert all(r["stable"] == "1" for r in rows)
     buckled = [r for r in rows if float(r["collar_radius_nm"]) <= low + 1e-9]
     assert len(buckled) >= 5 and buckled[0]["left_saddle"] == "1"
+    assert sum(r["left_saddle"] == "1" for r in rows) == len(exits)      # each exit flagged at its step
     for r in buckled[1:]:
         amplitudes = {n: float(r[f"mode{n}_amplitude"]) for n in range(1, 7)}
         assert max(amplitudes, key=amplitudes.get) in (1, 2)      # flattened; below 18.25 nm also shifted (n = 1)
         assert float(r["mode2_amplitude"]) > 0.04
-        # against the round path: measured 0.920 at 18.75 nm, 0.851 at 18.5, 0.785 at 18.25, 0.734 at 18.0
+        # against the round path: measured 0.918 at 18.75 nm, 0.849 at 18.5, 0.791 at 18.25, 0.734 at 18.0
         ratio = float(r["line_load_pN_per_nm"]) / float(r["axisym_line_load_pN_per_nm"])
         assert ratio < (0.95 if float(r["collar_radius_nm"]) > 18.6 else 0.9)
