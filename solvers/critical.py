@@ -26,12 +26,14 @@ __all__ = ["Probe", "CriticalPoint", "locate_critical"]
 @dataclass
 class Probe:
     """The stability of one state: the verdict, the test function θ, and what to interpolate (``record``:
-    numbers by name) and to report (``mode``: e.g. the mode's azimuthal number)."""
+    numbers by name) and to report (``mode``: e.g. the mode's azimuthal number); ``known``: whatever the
+    caller wants to keep of the check (not read here)."""
 
     stable: bool
     theta: float
     record: dict
     mode: dict = field(default_factory=dict)
+    known: object = None
 
 
 @dataclass

@@ -272,10 +272,9 @@ def run(cfg, run) -> dict:
         inertia = model.stability()
         mode, shape = model.lowest_mode(max_it=40)
         rec = model.record(NECK_WINDOW)
-        out = Probe(inertia.stable, mode.value, {key: rec[key] for key in CRITICAL_KEYS if key in rec},
-                    {"n": shape["mode_number"], "normal_fraction": shape["normal_fraction"], "excess": inertia.excess})
-        out.known = (inertia, mode, shape)
-        return out
+        return Probe(inertia.stable, mode.value, {key: rec[key] for key in CRITICAL_KEYS if key in rec},
+                     {"n": shape["mode_number"], "normal_fraction": shape["normal_fraction"], "excess": inertia.excess},
+                     known=(inertia, mode, shape))
 
     def after_step(step) -> bool:
         """natural_parameter's hook (stability = true): check the step; at the path's first unstable state
