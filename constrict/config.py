@@ -641,12 +641,14 @@ class Neck3dControlSection:
                                        "stable one (same mesh), the critical point is bracketed by this many "
                                        "bisections of the verdict and put at the zero of the lowest eigenvalue's "
                                        "secant (solvers/critical.py); 0: not located")
-    follow: str = param("round", type=str, choices=("round", "stable"),
+    follow: str = param("round", type=str, choices=("round", "stable", "both"),
                         doc='"round": every converged state of the path, stable or not (past a bifurcation, the '
                             'saddle of the symmetric path); "stable": a state that the stability check finds '
                             "unstable is left along its most negative mode by viscous relaxation to a stable one of "
                             "the same collar radius, and the path goes on from there (the branch a slowly squeezed "
-                            "neck takes; solvers/relaxation.py, leave_saddle; needs stability = true)")
+                            "neck takes; solvers/relaxation.py, leave_saddle; needs stability = true); \"both\": "
+                            "the round path, then the stable one from the same unpinched state, compared in "
+                            "summary.json stable_vs_round (needs stability = true)")
     saddle_seed: float = param(0.2, type=float, units="nm", gt=0.0, le=5.0,
                                doc='follow = "stable": largest normal displacement of the unstable mode added to '
                                    "the saddle before the flow")
@@ -783,8 +785,8 @@ class Neck3dConfig:
         if f.formulation == "lagrangian" and g.tension != "area":
             raise ConfigError(f'geometry.tension = "{g.tension}" needs fem.formulation = "ale" (the Lagrangian shell\'s '
                               'tension is the multiplier of J = 1: its area is fixed); set geometry.tension = "area"')
-        if k.follow == "stable" and not k.stability:
-            raise ConfigError('control.follow = "stable" needs control.stability = true (it leaves the states that '
+        if k.follow in ("stable", "both") and not k.stability:
+            raise ConfigError(f'control.follow = "{k.follow}" needs control.stability = true (it leaves the states that '
                               "the stability check finds unstable); set control.stability = true")
         if k.stability and c.direction != "radial" and f.formulation == "lagrangian":
             raise ConfigError(f'control.stability = true needs collar.direction = "radial" (got "{c.direction}": a '

@@ -209,10 +209,10 @@ class AxisymTwin:
 
 
 def run(cfg, run) -> dict:
-    """The 3D curve (and its axisymmetric twin); summary and figures from what was written."""
-    from constrict.fields import SurfaceSeries
-    from solvers.continuation import ContinuationError, StepRules, natural_parameter
-
+    """The 3D curve (and its axisymmetric twin); summary and figures from what was written. With
+    ``control.follow = "both"`` the round path (``series_3d_round.csv``, fields ``neck3d_round``) is traced
+    first, then the stable one from the same unpinched state (``series_3d.csv``), and the summary compares
+    them at their common collar radii (:func:`compare_paths`)."""
     m, k = cfg.membrane, cfg.control
     run.log.info("3D neck (%s): κ = %g pN·nm, σ = %g pN/nm, collar %g nm %s, %s control",
                  cfg.study.case, m.kappa, m.sigma, cfg.collar.height, cfg.collar.direction, k.mode)
@@ -236,13 +236,75 @@ def run(cfg, run) -> dict:
     run.log.info("unpinched state: collar radius %.6f nm (reference %.6f nm), |F| = %.2e pN",
                  r0, model.reference_ring_radius, model.residual_norm())
     model.reference_ring_radius = r0
+    unpinched = model.save()
+    follows = ("round", "stable") if k.follow == "both" else (k.follow,)
+    paths = {}
+    for follow in follows:
+        both = len(follows) > 1
+        model.restore(unpinched)
+        if both:
+            run.log.info("the %s path", follow)
+        paths[follow] = _trace_path(cfg, run, model, first.iterations, r0, follow, twin,
+                                    key="3d_round" if both and follow == "round" else "3d",
+                                    name=f"{SERIES_NAME}_round" if both and follow == "round" else SERIES_NAME)
+    main = paths[follows[-1]]
+    rows, last = main["rows"], main["rows"][-1]
+    summary = {"case": cfg.study.case, "dofs": main["dofs"], "build_time_s": built,
+               "curve_time_s": main["elapsed"], "steps": len(rows) - 1,
+               "final_collar_radius_nm": last["collar_radius_nm"],
+               "final_line_load_pN_per_nm": last["line_load_pN_per_nm"],
+               "final_pinch_radius_nm": last["pinch_radius_nm"],
+               "max_mode_amplitude": max(max(r[f"mode{n}_amplitude"] for n in range(1, 7)) for r in rows),
+               "axisym_points": len(axisym_rows), "axisym_stop": axisym_stop,
+               "stability_checked": bool(k.stability),
+               "first_unstable_collar_radius_nm": next((r["collar_radius_nm"] for r in rows if not r.get("stable", 1)),
+                                                       None),
+               "remeshes": main["remeshes"], "follow": k.follow, "critical_points": main["criticals"],
+               "saddle_exits": main["exits"], "stopped": main["stopped"]}
+    if len(follows) > 1:
+        rnd = paths["round"]
+        summary["round_path"] = {"steps": len(rnd["rows"]) - 1, "curve_time_s": rnd["elapsed"],
+                                 "final_collar_radius_nm": rnd["rows"][-1]["collar_radius_nm"],
+                                 "critical_points": rnd["criticals"], "remeshes": rnd["remeshes"],
+                                 "stopped": rnd["stopped"]}
+        summary["stable_vs_round"] = compare_paths(rnd["rows"], rows)
+    if run.is_root:
+        (run.path / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+        if cfg.output.figures:
+            plot(run.path, cfg)
+    for follow in follows:
+        path = paths[follow]
+        if path["error"] is not None:
+            where = f"the {follow} path" if len(follows) > 1 else "3d"
+            raise StudyFailed(f"{where}: continuation stopped after {len(path['rows']) - 1} converged steps at collar "
+                              f"radius {path['rows'][-1]['collar_radius_nm']:.4g} nm: {path['error']}") from path["error"]
+    run.log.info("3d: %d steps in %.1f s, final collar radius %.4g nm, line load %.4g pN/nm", len(rows) - 1,
+                 main["elapsed"], last["collar_radius_nm"], last["line_load_pN_per_nm"])
+    if cfg.output.movie and cfg.output.fields and run.is_root:
+        from constrict.render import render_in_subprocess
+
+        ok, message = render_in_subprocess(run.path)
+        (run.log.info if ok else run.log.warning)("3d pictures and movie: %s", message)
+    return summary
+
+
+def _trace_path(cfg, run, model, first_iterations: int, r0: float, follow: str, twin, key: str, name: str) -> dict:
+    """One 3D path from the model's unpinched state (collar radius ``r0``, nm): the continuation of
+    ``control``, its steps checked (``control.stability``) and, with ``follow = "stable"``, its saddles left.
+    Writes ``series_<key>.csv`` and the field series ``<name>``; returns its rows, critical points, saddle
+    exits, remeshes, the stop (``error``: the ContinuationError, or None) and its wall time."""
+    from constrict.fields import SurfaceSeries
+    from solvers.continuation import ContinuationError, StepRules, natural_parameter
+
+    k = cfg.control
+    tag = f"{follow}: " if k.follow == "both" else ""
     fields = run.fields_dir() if cfg.output.fields else None
     writer = None
     if fields is not None:
         reference = model.reference_surface()          # collective: gathered on rank 0
         if run.is_root:
-            writer = SurfaceSeries(fields, SERIES_NAME, cfg.output.format, reference)
-    series = run.series("3d")
+            writer = SurfaceSeries(fields, name, cfg.output.format, reference)
+    series = run.series(key)
 
     def record(step: int, load: float, iterations: int, step_size: float) -> dict:
         rec = model.record(NECK_WINDOW)
@@ -307,7 +369,7 @@ def run(cfg, run) -> dict:
                 here = probe()                 # the factors are the last midpoint's
             else:
                 run.log.info("step %d: unstable after a remesh; the critical point is not located", step.index)
-        if k.follow != "stable":
+        if follow != "stable":
             checked[step.index] = here.known
             return False
         run.log.info("step %d: collar radius %.4f nm is unstable (excess %d): leaving the saddle", step.index,
@@ -342,7 +404,7 @@ def run(cfg, run) -> dict:
             writer.write(time_value, surface)
 
     path = None
-    rows = [record(0, 0.0, first.iterations, 0.0)]
+    rows = [record(0, 0.0, first_iterations, 0.0)]
     series.append(rows[0])
     write_fields(0.0)
     model.set_control(k.mode)
@@ -374,7 +436,7 @@ def run(cfg, run) -> dict:
                 reference = new.reference_surface()          # collective
                 if writer is not None:
                     writer.close()
-                    writer = SurfaceSeries(fields, f"{SERIES_NAME}_mesh{len(path.remeshes)}", cfg.output.format,
+                    writer = SurfaceSeries(fields, f"{name}_mesh{len(path.remeshes)}", cfg.output.format,
                                            reference)
 
         path = RemeshingPath(model, lambda current: remesh(current, size, f.neck_elements_around, f.remesh_transfer,
@@ -385,7 +447,7 @@ def run(cfg, run) -> dict:
     error = None
     curve_start = time.perf_counter()
     try:
-        with run.progress(abs(stop_value - start_value), "3d") as bar:
+        with run.progress(abs(stop_value - start_value), key) as bar:
             for step in steps:
                 rec = record(step.index, step.load, step.iterations, step.step_size)
                 rows.append(rec)
@@ -397,9 +459,9 @@ def run(cfg, run) -> dict:
                 if k.stability:
                     verdict = (f", {'stable' if rec['stable'] else 'UNSTABLE'} (lowest θ = "
                                f"{rec['lowest_eigenvalue_pN_per_nm3']:.3e} pN/nm³, n = {rec['lowest_mode_n']})")
-                run.log.info("step %d: collar radius %.4f nm, line load %.5g pN/nm (axisym %.5g), pinch %.4f nm, "
+                run.log.info("%sstep %d: collar radius %.4f nm, line load %.5g pN/nm (axisym %.5g), pinch %.4f nm, "
                              "mode-2 amplitude %.2e, min quality %.3f, Newton %d + %d%s",
-                             step.index, rec["collar_radius_nm"], rec["line_load_pN_per_nm"],
+                             tag, step.index, rec["collar_radius_nm"], rec["line_load_pN_per_nm"],
                              rec["axisym_line_load_pN_per_nm"], rec["pinch_radius_nm"], rec["mode2_amplitude"],
                              rec["min_element_quality"], step.iterations, model.relax_iterations, verdict)
     except ContinuationError as exc:
@@ -411,34 +473,44 @@ def run(cfg, run) -> dict:
     if writer is not None:
         writer.close()
     elapsed = time.perf_counter() - curve_start
-    last = rows[-1]
-    summary = {"case": cfg.study.case, "dofs": model.num_dofs, "build_time_s": built, "curve_time_s": elapsed,
-               "steps": len(rows) - 1, "final_collar_radius_nm": last["collar_radius_nm"],
-               "final_line_load_pN_per_nm": last["line_load_pN_per_nm"],
-               "final_pinch_radius_nm": last["pinch_radius_nm"],
-               "max_mode_amplitude": max(max(r[f"mode{n}_amplitude"] for n in range(1, 7)) for r in rows),
-               "axisym_points": len(axisym_rows), "axisym_stop": axisym_stop,
-               "stability_checked": bool(k.stability),
-               "first_unstable_collar_radius_nm": next((r["collar_radius_nm"] for r in rows if not r.get("stable", 1)),
-                                                       None),
-               "remeshes": path.remeshes if path is not None else [],
-               "follow": k.follow, "critical_points": criticals, "saddle_exits": exits,
-               "stopped": str(error) if error else ""}
-    if run.is_root:
-        (run.path / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-        if cfg.output.figures:
-            plot(run.path, cfg)
-    if error is not None:
-        raise StudyFailed(f"3d: continuation stopped after {len(rows) - 1} converged steps at collar radius "
-                          f"{last['collar_radius_nm']:.4g} nm: {error}") from error
-    run.log.info("3d: %d steps in %.1f s, final collar radius %.4g nm, line load %.4g pN/nm", len(rows) - 1,
-                 elapsed, last["collar_radius_nm"], last["line_load_pN_per_nm"])
-    if cfg.output.movie and fields is not None and run.is_root:
-        from constrict.render import render_in_subprocess
+    return {"rows": rows, "criticals": criticals, "exits": exits, "dofs": model.num_dofs,
+            "remeshes": path.remeshes if path is not None else [], "error": error,
+            "stopped": str(error) if error else "", "elapsed": elapsed}
 
-        ok, message = render_in_subprocess(run.path)
-        (run.log.info if ok else run.log.warning)("3d pictures and movie: %s", message)
-    return summary
+
+def compare_paths(round_rows: list, stable_rows: list, keys=("line_load_pN_per_nm", "bending_energy_pNnm")) -> list:
+    """The stable path against the round one at the stable path's collar radii below the round path's first
+    unstable state: per radius, each of ``keys`` on both paths, their ratio, and the ratio of the bending
+    energy above the unpinched state (the energy barrier: with the area fixed the bending energy is the
+    energy, up to the constant σA). The round path's value is its own state at the same collar radius where
+    there is one (within 1e-6 nm; both paths take the same radius steps until one of them fails a step), else
+    the linear interpolation between its two neighbours in radius (``interpolated`` true)."""
+    import numpy as np
+
+    if len(round_rows) < 2:
+        return []
+    radii = np.array([r["collar_radius_nm"] for r in round_rows])
+    order = np.argsort(radii)
+    unstable = [r["collar_radius_nm"] for r in round_rows if not r.get("stable", 1)]
+    below = max(unstable) if unstable else -math.inf       # the round path's stable part is not compared
+    e0 = (round_rows[0]["bending_energy_pNnm"], stable_rows[0]["bending_energy_pNnm"])
+    out = []
+    for row in stable_rows[1:]:
+        radius = row["collar_radius_nm"]
+        if radius > below + 1e-9 or not (radii.min() <= radius <= radii.max()):
+            continue
+        nearest = int(np.argmin(np.abs(radii - radius)))
+        matched = abs(radii[nearest] - radius) < 1e-6
+        entry = {"collar_radius_nm": radius, "interpolated": not matched, "stable": row.get("stable", 1)}
+        for q in dict.fromkeys(keys + ("bending_energy_pNnm",)):
+            value = (round_rows[nearest][q] if matched else
+                     float(np.interp(radius, radii[order], np.array([r[q] for r in round_rows])[order])))
+            entry[f"round_{q}"], entry[f"stable_{q}"] = value, row[q]
+            entry[f"{q}_ratio"] = row[q] / value if value else math.nan
+        rise = entry["round_bending_energy_pNnm"] - e0[0]
+        entry["energy_rise_ratio"] = (entry["stable_bending_energy_pNnm"] - e0[1]) / rise if rise else math.nan
+        out.append(entry)
+    return out
 
 
 def movie(run_dir: Path, cfg) -> list:
@@ -462,6 +534,7 @@ def plot(run_dir: Path, cfg, figures: bool = True) -> dict:
         return {}
     s3 = read_csv(path3)
     sa = read_csv(run_dir / "series_axisym.csv") if (run_dir / "series_axisym.csv").exists() else None
+    sr = read_csv(run_dir / "series_3d_round.csv") if (run_dir / "series_3d_round.csv").exists() else None
     out = {"steps": int(len(s3["step"]) - 1)}
     if not figures:
         return out
@@ -483,6 +556,11 @@ def plot(run_dir: Path, cfg, figures: bool = True) -> dict:
     a_load.plot(c3, s3["line_load_pN_per_nm"], "o-", ms=3, label="3D")
     a_stiff.plot(c3, stiffness(c3, s3["line_load_pN_per_nm"]), "o-", ms=3, label="3D")
     a_energy.plot(c3, s3["bending_energy_pNnm"], "o-", ms=3, label="3D")
+    if sr is not None:
+        cr, stable_r = sr["constriction_nm"], sr["stable"] > 0.5
+        _plot_branch(a_load, cr, sr["line_load_pN_per_nm"], stable_r, "C1", "3D round path")
+        _plot_branch(a_stiff, cr, stiffness(cr, sr["line_load_pN_per_nm"]), stable_r, "C1", "3D round path")
+        _plot_branch(a_energy, cr, sr["bending_energy_pNnm"], stable_r, "C1", "3D round path")
     if sa is not None:
         ca = sa["constriction_nm"]
         a_load.plot(ca, sa["line_load_pN_per_nm"], "k--", label="axisymmetric")
@@ -528,7 +606,7 @@ def plot(run_dir: Path, cfg, figures: bool = True) -> dict:
     plt.close(fig)
     figures = [target]
     if checked:
-        figures.append(_plot_against_collar_radius(fig_dir, cfg, s3, sa, criticals))
+        figures.append(_plot_against_collar_radius(fig_dir, cfg, s3, sa, criticals, sr))
     out["figures"] = [str(p) for p in existing(figures)]
     return out
 
@@ -539,11 +617,25 @@ def _critical_mode(point: dict) -> int:
     return point.get("unstable_mode_n", point["mode_at_unstable_end"]["n"])
 
 
-def _plot_against_collar_radius(fig_dir: Path, cfg, s3, sa, criticals) -> Path:
+def _plot_branch(ax, x, y, stable, color: str, label: str):
+    """One path: solid through its stable states, dashed where a state at either end of a segment is
+    unstable (issue #8's convention), unstable states as open circles."""
+    import numpy as np
+
+    x, y, stable = np.asarray(x), np.asarray(y), np.asarray(stable, bool)
+    ax.plot(x[stable], y[stable], "o", ms=3, color=color, label=f"{label}: stable")
+    if np.any(~stable):
+        ax.plot(x[~stable], y[~stable], "o", ms=4, mfc="none", color=color, label=f"{label}: unstable")
+    for i in range(len(x) - 1):
+        ax.plot(x[i:i + 2], y[i:i + 2], "-" if stable[i] and stable[i + 1] else "--", color=color, lw=1.2)
+
+
+def _plot_against_collar_radius(fig_dir: Path, cfg, s3, sa, criticals, sr=None) -> Path:
     """Line load and bending energy against the collar radius (the controlled quantity: 3D and round
     path compared at the same collar, where a buckled neck's pinch radius mixes its flattening and its
     sideways shift with its narrowing), unstable states crossed, the critical points marked; and the
-    collar ring's half least width and centroid offset (how far the neck really narrowed, and moved)."""
+    collar ring's half least width and centroid offset (how far the neck really narrowed, and moved). ``sr``:
+    the round path of a ``follow = "both"`` run, dashed where unstable."""
     import numpy as np
     import matplotlib.pyplot as plt
 
@@ -551,9 +643,11 @@ def _plot_against_collar_radius(fig_dir: Path, cfg, s3, sa, criticals) -> Path:
     r3, unstable = s3["collar_radius_nm"], s3["stable"] < 0.5
     for ax, key, label in ((a_load, "line_load_pN_per_nm", "line load P·h (pN/nm)"),
                            (a_energy, "bending_energy_pNnm", "bending energy (pN·nm)")):
-        ax.plot(r3, s3[key], "o-", ms=3, label="3D")
+        ax.plot(r3, s3[key], "o-", ms=3, label="3D (stable path)" if sr is not None else "3D")
         if np.any(unstable):
             ax.plot(r3[unstable], s3[key][unstable], "rx", ms=7, label="3D unstable")
+        if sr is not None:
+            _plot_branch(ax, sr["collar_radius_nm"], sr[key], sr["stable"] > 0.5, "C1", "3D round path")
         if sa is not None:
             ax.plot(sa["collar_radius_nm"], sa[key], "k--", label="axisymmetric (round)")
         for point in criticals:

@@ -432,25 +432,28 @@ def test_short_tube_relaxes_onto_the_buckled_branch():
     assert max(amplitudes, key=amplitudes.get) == 2
 
 
-def test_buckling_quick_study_finds_the_bifurcation_and_follows_the_stable_branch(run_constrict, tmp_path):
-    """`constrict run neck3d_buckling_quick` (issue #8's quick study, on the 8-fold symmetric mesh; 40 min on
-    a shared machine, slow for its ALE JIT and its stability checks): every step is checked; the first
-    unstable state after a stable one gives one critical point, located by bisection and the secant of θ
-    (measured 19.0275 nm, line load 4.3821 pN/nm, Λ −4.127 pN/nm; critical.py on the same mesh: 19.02755
-    nm, 4.38205), a symmetry-breaking one (n = 2 at both ends of the bracket); that saddle (19.0012 nm) is
-    left by the viscous flow along n = 2 (measured 12 steps), and every later saddle too (measured: one, at
-    18.25 nm, along n = 1, a second critical point in [18.251, 18.267] nm: the neck moves sideways, its ring
-    centroid 1.05 nm off the axis); every recorded
-    state is stable, and from the critical point on flattened (n = 2 amplitude above 0.04) and needing less
-    collar load than the round path at the same collar radius (measured 0.918 of it at 18.75 nm, 0.849 at
-    18.5, 0.791 at 18.25, 0.734 at 18.0)."""
+def test_buckling_quick_study_finds_the_bifurcation_and_follows_both_paths(run_constrict, tmp_path):
+    """`constrict run neck3d_buckling_quick` (issue #8's quick study, on the 8-fold symmetric mesh, follow =
+    "both"; about 25 min alone, slow for its ALE JIT and its stability checks). The round path (measured 5.3
+    min): stays round (n = 2 amplitude below 1e-12), is stable down to one critical point, located by bisection
+    and the secant of θ (measured 19.0275 nm, line load 4.3821 pN/nm, Λ −4.127 pN/nm; critical.py on the same
+    mesh: 19.02755 nm, 4.38205), a symmetry-breaking one (n = 2 at both ends of the bracket), and unstable
+    below it. The stable path from the same unpinched state finds the same critical point; its saddle
+    (19.0012 nm) is left by the viscous flow along n = 2 (measured 12 steps), and every later saddle too
+    (measured: one, at 18.25 nm, along n = 1, a second critical point in [18.251, 18.267] nm: the neck moves
+    sideways, its ring centroid 1.05 nm off the axis); every recorded state is stable, and from the critical
+    point on flattened (n = 2 amplitude above 0.04), needing less collar load than the round path at the same
+    collar radius (against the 3D round path: measured 0.884 at 18.75 nm, 0.820 at 18.5, 0.765 at 18.25,
+    0.711 at 18.0; against the axisymmetric one 0.918, 0.849, 0.791, 0.734) and with a lower energy rise
+    (measured 0.976 of the round path's at 18.5 nm, 0.922 at 18.0)."""
     import csv
     import json
 
-    res = run_constrict(["neck3d_buckling_quick"], tmp_path / "run", timeout=3600)
+    res = run_constrict(["neck3d_buckling_quick"], tmp_path / "run", timeout=5400)
     assert res.returncode == 0, res.stderr[-3000:]
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
-    assert summary["stopped"] == "" and summary["follow"] == "stable"
+    assert summary["stopped"] == "" and summary["follow"] == "both"
+    assert summary["round_path"]["stopped"] == "" and summary["round_path"]["remeshes"] == []
     # the first critical point is the round path's bifurcation; the buckled branch may lose stability
     # again (measured: at 18.25–18.27 nm, to the sideways n = 1 mode, left by the flow)
     critical = summary["critical_points"][0]
@@ -460,6 +463,16 @@ def test_buckling_quick_study_finds_the_bifurcation_and_follows_the_stable_branc
     assert 18.9 < low < critical["collar_radius_nm"] < high < 19.1 and high - low < 0.02
     assert critical["theta_at_bracket"][0] < 0 < critical["theta_at_bracket"][1]
     assert critical["mode_at_unstable_end"]["n"] == critical["mode_at_stable_end"]["n"] == 2
+    # the round path is the same continuation up to there: the same critical point, then round and unstable
+    round_critical = summary["round_path"]["critical_points"]
+    assert len(round_critical) == 1
+    assert round_critical[0]["collar_radius_nm"] == pytest.approx(critical["collar_radius_nm"], abs=1e-9)
+    with open(tmp_path / "run" / "series_3d_round.csv", newline="") as fh:
+        round_rows = list(csv.DictReader(fh))
+    assert float(round_rows[-1]["collar_radius_nm"]) == pytest.approx(18.0, abs=1e-6)
+    for r in round_rows:
+        assert float(r["mode2_amplitude"]) < 1e-10
+        assert r["stable"] == ("1" if float(r["collar_radius_nm"]) > high else "0")
     exits = summary["saddle_exits"]
     assert exits[0]["mode_n"] == 2 and exits[0]["collar_radius_nm"] < low      # the path's first unstable step
     assert all(e["converged"] and e["theta_pN_per_nm3"] < 0 for e in exits)
@@ -473,6 +486,12 @@ def test_buckling_quick_study_finds_the_bifurcation_and_follows_the_stable_branc
         amplitudes = {n: float(r[f"mode{n}_amplitude"]) for n in range(1, 7)}
         assert max(amplitudes, key=amplitudes.get) in (1, 2)      # flattened; below 18.25 nm also shifted (n = 1)
         assert float(r["mode2_amplitude"]) > 0.04
-        # against the round path: measured 0.918 at 18.75 nm, 0.849 at 18.5, 0.791 at 18.25, 0.734 at 18.0
+        # against the axisymmetric round path: measured 0.918 at 18.75 nm, 0.849 at 18.5, 0.791 at 18.25, 0.734 at 18.0
         ratio = float(r["line_load_pN_per_nm"]) / float(r["axisym_line_load_pN_per_nm"])
         assert ratio < (0.95 if float(r["collar_radius_nm"]) > 18.6 else 0.9)
+    compared = summary["stable_vs_round"]
+    assert [e["collar_radius_nm"] for e in compared] == [float(r["collar_radius_nm"]) for r in buckled]
+    for e in compared[1:]:
+        assert e["line_load_pN_per_nm_ratio"] < (0.92 if e["collar_radius_nm"] > 18.6 else 0.85)
+        if e["collar_radius_nm"] < 18.6:
+            assert e["energy_rise_ratio"] < 1.0

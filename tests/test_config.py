@@ -273,6 +273,18 @@ def test_neck3d_stability_needs_the_conservative_collar():
     assert cfg.collar.direction == "normal" and not cfg.control.stability
 
 
+def test_neck3d_following_the_stable_path_needs_the_stability_check():
+    """follow = "stable" or "both" leaves the states the check finds unstable: without the check it is
+    refused with the key and the way out; an unknown path is refused with the allowed ones."""
+    for follow in ("stable", "both"):
+        message = _error([f'control.follow="{follow}"', "control.stability=false"], name="neck3d_buckling_quick")
+        assert message == (f'control.follow = "{follow}" needs control.stability = true (it leaves the states that '
+                           "the stability check finds unstable); set control.stability = true")
+    assert load_config("neck3d_buckling_quick").control.follow == "both"
+    assert _error(['control.follow="buckled"'], name="neck3d_buckling_quick") == \
+        'control.follow = "buckled": must be one of "round", "stable", "both"'
+
+
 def test_neck3d_ale_needs_the_normal_collar():
     """The ALE formulation carries no tangential load (uniform tension): a radial collar is refused with
     the key and the way out; the normal one loads, with the stability test on."""

@@ -32,6 +32,29 @@ def test_fourier_amplitudes_of_a_known_ring():
         assert amp[n] < 1e-5
 
 
+def test_stable_path_is_compared_with_the_round_one_past_its_first_unstable_state():
+    """compare_paths: only the stable path's radii at or below the round path's first unstable state are
+    compared; at a radius both paths have, the round state's own values; between two of its radii, the
+    linear interpolation; the energy rise is measured from each path's unpinched state."""
+    from studies.neck3d import compare_paths
+
+    def row(radius, load, energy, stable=1):
+        return {"collar_radius_nm": radius, "line_load_pN_per_nm": load, "bending_energy_pNnm": energy,
+                "stable": stable}
+
+    round_rows = [row(20.0, 0.0, 1000.0), row(19.5, 2.0, 1100.0), row(19.0, 4.0, 1300.0, 0), row(18.5, 6.0, 1500.0, 0)]
+    stable_rows = [row(20.0, 0.0, 1000.0), row(19.5, 2.0, 1100.0), row(19.0, 3.0, 1250.0), row(18.75, 4.0, 1320.0)]
+    out = compare_paths(round_rows, stable_rows)
+    assert [e["collar_radius_nm"] for e in out] == [19.0, 18.75]
+    at, between = out
+    assert not at["interpolated"] and at["line_load_pN_per_nm_ratio"] == pytest.approx(0.75, rel=1e-12)
+    assert at["energy_rise_ratio"] == pytest.approx(250.0 / 300.0, rel=1e-12)
+    assert between["interpolated"] and between["round_line_load_pN_per_nm"] == pytest.approx(5.0, rel=1e-12)
+    assert between["bending_energy_pNnm_ratio"] == pytest.approx(1320.0 / 1400.0, rel=1e-12)
+    assert between["energy_rise_ratio"] == pytest.approx(320.0 / 400.0, rel=1e-12)
+    assert compare_paths(round_rows[:2], stable_rows) == []          # a round path that stays stable: nothing
+
+
 def test_axisym_twin_solves_at_the_radius_asked():
     """The series' axisymmetric comparison (studies/neck3d.py ``AxisymTwin``) is the shape equation solved
     at the 3D collar radius, not the traced curve interpolated: at 19.5 nm it agrees with a solve from the
