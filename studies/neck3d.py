@@ -28,7 +28,8 @@ at the same collar radius with the relative difference, and with
 ``control.stability`` the inertia verdict and the softest mode of the state:
 :func:`stability_columns`), ``series_axisym.csv``,
 ``fields/neck3d.xdmf`` + ``.h5`` (time = constriction, nm), ``summary.json``,
-figures.
+figures; with ``control.follow = "both"`` also the round path's ``series_3d_round.csv`` and
+``fields/neck3d_round.xdmf``, and ``summary.json`` ``round_path`` and ``stable_vs_round``.
 """
 from __future__ import annotations
 
@@ -404,10 +405,10 @@ def _trace_path(cfg, run, model, first_iterations: int, r0: float, follow: str, 
             writer.write(time_value, surface)
 
     path = None
+    model.set_control(k.mode)          # before the first record: its stability check is under this control
     rows = [record(0, 0.0, first_iterations, 0.0)]
     series.append(rows[0])
     write_fields(0.0)
-    model.set_control(k.mode)
     stop_value = k.radius_min if k.mode == "radius" else k.pressure_max
     start_value = r0 if k.mode == "radius" else 0.0
     rules = StepRules(k.initial_step, k.min_step, k.max_step, max_failures=k.max_failures)
