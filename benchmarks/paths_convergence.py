@@ -5,8 +5,10 @@ Reads finished ``neck3d`` runs with ``control.follow = "both"`` (``series_3d.csv
 
 * the first critical point (``summary.json`` ``critical_points``): collar radius, line load;
 * at each collar radius asked: the line load of both paths and their ratio, and the ratio of their
-  bending-energy rise above the unpinched state (the energy barrier; with the area fixed the bending
-  energy is the energy up to the constant σA);
+  energy rise above the unpinched state (the energy barrier): the discrete internal energy (Helfrich plus
+  the C0 edge terms, whose rise at fixed area is the collar's work) where the runs recorded it, else the
+  Helfrich part alone (``bending_energy_pNnm``, which misses that work by several per cent on the quick
+  mesh; the table's header says which);
 
 and, with three meshes whose sizes are a constant ratio apart, per quantity the observed order
 p = log(|q₁ − q₂| / |q₂ − q₃|) / log(h₁/h₂), the Richardson extrapolation q₃ + (q₃ − q₂)/((h₂/h₃)^p − 1)
@@ -16,6 +18,8 @@ extrapolate), else the last change |q₃ − q₂| (said so).
 A path's value at a collar radius is the linear interpolation between its two states around it (the
 column ``from state`` gives the distance, nm, to the nearest one: the runs step 0.25 nm from the
 unpinched radius, so most targets lie 0.001 nm from a state, and the last, the run's own end, on one).
+An interval whose inner state left a saddle spans two branches (the flow's jump): such a value is marked †
+and left out of the extrapolation.
 
 Usage: ``.venv/bin/python benchmarks/paths_convergence.py H1=RUN_DIR1 H2=RUN_DIR2 H3=RUN_DIR3
 [--radii 18.75,18.5,18.25,18.0]`` (H: the far mesh size, nm).
@@ -30,6 +34,7 @@ import sys
 from pathlib import Path
 
 LOAD, ENERGY, RADIUS = "line_load_pN_per_nm", "bending_energy_pNnm", "collar_radius_nm"
+INTERNAL = "internal_energy_pNnm"     # ALE runs since 2026-12-17: Helfrich + C0 edge terms (the conserved one)
 
 
 def read_series(path: Path) -> list[dict]:
@@ -38,19 +43,21 @@ def read_series(path: Path) -> list[dict]:
         return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(fh)]
 
 
-def at_radius(rows: list[dict], key: str, radius: float) -> tuple[float, float]:
-    """(value of ``key`` interpolated linearly in collar radius at ``radius``, distance to the nearest state);
-    nan outside the path's radii. The path's radii decrease monotonically (radius control)."""
+def at_radius(rows: list[dict], key: str, radius: float) -> tuple[float, float, bool]:
+    """(value of ``key`` interpolated linearly in collar radius at ``radius``, distance to the nearest state,
+    whether the interval's inner state left a saddle: then the two states lie on different branches, and
+    the interpolation spans the flow's jump); nan outside the path's radii. The path's radii decrease
+    monotonically (radius control)."""
     distances = [abs(r[RADIUS] - radius) for r in rows]
     nearest = min(distances)
     if nearest < 1e-6:                      # a state of the path (the run's end, to rounding)
-        return rows[distances.index(nearest)][key], nearest
+        return rows[distances.index(nearest)][key], nearest, False
     for a, b in zip(rows, rows[1:]):
         hi, lo = a[RADIUS], b[RADIUS]
         if lo <= radius <= hi and hi > lo:
             t = (hi - radius) / (hi - lo)
-            return a[key] + t * (b[key] - a[key]), nearest
-    return math.nan, nearest
+            return a[key] + t * (b[key] - a[key]), nearest, b.get("left_saddle", 0.0) > 0.5
+    return math.nan, nearest, False
 
 
 def path_figures(run_dir: Path, radii: list[float]) -> dict:
@@ -59,16 +66,17 @@ def path_figures(run_dir: Path, radii: list[float]) -> dict:
     round_ = read_series(run_dir / "series_3d_round.csv")
     summary = json.loads((run_dir / "summary.json").read_text())
     critical = summary["critical_points"][0] if summary.get("critical_points") else {}
-    out = {"dofs": int(stable[0]["dofs"]), "critical_radius": critical.get(RADIUS, math.nan),
+    energy = INTERNAL if INTERNAL in stable[0] and INTERNAL in round_[0] else ENERGY
+    out = {"energy": energy, "dofs": int(stable[0]["dofs"]), "critical_radius": critical.get(RADIUS, math.nan),
            "critical_load": critical.get(LOAD, math.nan), "at": {}}
     for radius in radii:
-        load_s, d_s = at_radius(stable, LOAD, radius)
-        load_r, d_r = at_radius(round_, LOAD, radius)
-        rise_s = at_radius(stable, ENERGY, radius)[0] - stable[0][ENERGY]
-        rise_r = at_radius(round_, ENERGY, radius)[0] - round_[0][ENERGY]
+        load_s, d_s, jump = at_radius(stable, LOAD, radius)
+        load_r, d_r, _ = at_radius(round_, LOAD, radius)
+        rise_s = at_radius(stable, energy, radius)[0] - stable[0][energy]
+        rise_r = at_radius(round_, energy, radius)[0] - round_[0][energy]
         out["at"][radius] = {"stable_load": load_s, "round_load": load_r, "load_ratio": load_s / load_r,
                              "stable_rise": rise_s, "round_rise": rise_r, "rise_ratio": rise_s / rise_r,
-                             "from_state": max(d_s, d_r)}
+                             "from_state": max(d_s, d_r), "across_exit": jump}
     return out
 
 
@@ -101,13 +109,19 @@ def main(argv=None) -> int:
     print("| far mesh (nm) | dofs | critical collar radius (nm) | critical line load (pN/nm) |\n|---|---|---|---|")
     for size, fig in meshes:
         print(f"| {size:g} | {fig['dofs']} | {fig['critical_radius']:.4f} | {fig['critical_load']:.4f} |")
+    energies = {fig["energy"] for _, fig in meshes}
+    label = "internal energy" if energies == {INTERNAL} else "Helfrich energy" if energies == {ENERGY} else "energy (mixed!)"
     print("\n| collar radius (nm) | far mesh (nm) | line load, stable path (pN/nm) | round path | ratio | "
-          "energy rise, stable path (pN·nm) | round path | ratio |\n|---|---|---|---|---|---|---|---|")
+          f"{label} rise, stable path (pN·nm) | round path | ratio |\n|---|---|---|---|---|---|---|---|")
     for r in radii:
         for size, fig in meshes:
             a = fig["at"][r]
-            print(f"| {r:g} | {size:g} | {a['stable_load']:.4f} | {a['round_load']:.4f} | **{a['load_ratio']:.4f}** | "
-                  f"{a['stable_rise']:.1f} | {a['round_rise']:.1f} | **{a['rise_ratio']:.4f}** |")
+            mark = " †" if a["across_exit"] else ""
+            print(f"| {r:g} | {size:g} | {a['stable_load']:.4f}{mark} | {a['round_load']:.4f} | "
+                  f"**{a['load_ratio']:.4f}**{mark} | {a['stable_rise']:.1f}{mark} | {a['round_rise']:.1f} | "
+                  f"**{a['rise_ratio']:.4f}**{mark} |")
+    if any(fig["at"][r]["across_exit"] for _, fig in meshes for r in radii):
+        print("\n† interpolated between a state before and one after a saddle exit (two branches): not used below")
     far = max(max(fig["at"][r]["from_state"] for r in radii) for _, fig in meshes)
     print(f"\nlargest distance from a target radius to the nearest state of either path: {far:.4f} nm")
     if len(meshes) == 3:
@@ -117,6 +131,8 @@ def main(argv=None) -> int:
         rows = [("critical radius (nm)", [m[1]["critical_radius"] for m in meshes]),
                 ("critical line load (pN/nm)", [m[1]["critical_load"] for m in meshes])]
         for r in radii:
+            if any(m[1]["at"][r]["across_exit"] for m in meshes):
+                continue
             rows.append((f"line-load ratio at {r} nm", [m[1]["at"][r]["load_ratio"] for m in meshes]))
             rows.append((f"energy-rise ratio at {r} nm", [m[1]["at"][r]["rise_ratio"] for m in meshes]))
         for name, values in rows:

@@ -512,11 +512,15 @@ class AleShellModel(ShellModel):
         self.tangential_stiffness = const(self._tangential_stiffness)
 
         energy = (hf.helfrich_density(kin, p) + self.tension) * kin.area_density * dx
-        energy += hf.interior_penalty_terms(hf.restricted(kin, "+"), hf.restricted(kin, "-"),
-                                            nu("+"), nu("-"), p, h_edge) * dS
+        edge_terms = hf.interior_penalty_terms(hf.restricted(kin, "+"), hf.restricted(kin, "-"),
+                                               nu("+"), nu("-"), p, h_edge) * dS
         held = [tag for tag, cond in self.edges.items() if cond.hold_normal]
         if held:
-            energy += hf.rotation_condition_terms(kin, nu, ref.normal, p, h_cell) * ds(tuple(held))
+            edge_terms += hf.rotation_condition_terms(kin, nu, ref.normal, p, h_cell) * ds(tuple(held))
+        energy += edge_terms
+        # the membrane's discrete energy without the tension's and the collar's terms: Helfrich plus the
+        # C0 interior-penalty and held-normal edge terms (at fixed area the tension's term is constant)
+        internal_energy = hf.bending_energy(kin, p, dx) + edge_terms
         dx_collar = collar_measure(mesh, self.collar_quadrature_degree)
         energy += self.collar.energy(x, kin, dx_collar)
 
@@ -567,6 +571,7 @@ class AleShellModel(ShellModel):
             "bending": compat.form(hf.bending_energy(kin, p, dx)),
             "area": compat.form(kin.area_density * dx),
             "collar_volume": compat.form(collar_at_unit),
+            "internal": compat.form(internal_energy, optimize=False),     # assembled once per record
         }
         q = ufl.TestFunction(self.V_dg0)
         self._cell_H = compat.form(kin.mean_curvature * kin.area_density * q * dx)
@@ -689,8 +694,12 @@ class AleShellModel(ShellModel):
         return math.nan
 
     def record(self, window: float = 10.0) -> dict:
-        """As :meth:`ShellModel.record`, with the tension Λ (pN/nm) and the collar's work P·V_c (pN·nm);
-        with the tension reservoir the area is free, so ``area_change`` replaces ``area_error``."""
+        """As :meth:`ShellModel.record`, with the tension Λ (pN/nm), the collar's work P·V_c (pN·nm) and the
+        discrete internal energy Π_int (pN·nm): the Helfrich energy plus the interior-penalty and held-normal
+        edge terms, the part of Π the equilibrium is stationary for besides the tension's and the collar's
+        (``bending_energy_pNnm`` is its Helfrich part alone; at fixed area dΠ_int = P dV_c along a path of
+        equilibria, up to the tangential residual ALE leaves to the mesh equation). With the tension
+        reservoir the area is free, so ``area_change`` replaces ``area_error``."""
         rec = super().record(window)
         rec["tension_pN_per_nm"] = float(self.tension.value)
         if self.tension_mode == "reservoir":
@@ -698,6 +707,7 @@ class AleShellModel(ShellModel):
         rec["chart_stretch"] = self.chart_stretch
         rec["collar_potential_pNnm"] = float(self.collar.pressure.value) * assemble_scalar(
             self.scalar_forms["collar_volume"])
+        rec["internal_energy_pNnm"] = assemble_scalar(self.scalar_forms["internal"])
         return rec
 
     # ------------------------------------------------------------ stability

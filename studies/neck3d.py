@@ -480,21 +480,24 @@ def _trace_path(cfg, run, model, first_iterations: int, r0: float, follow: str, 
 
 
 def compare_paths(round_rows: list, stable_rows: list, keys=("line_load_pN_per_nm", "bending_energy_pNnm")) -> list:
-    """The stable path against the round one at the stable path's collar radii below the round path's first
-    unstable state: per radius, each of ``keys`` on both paths, their ratio, and the ratio of the bending
-    energy above the unpinched state (the energy barrier: with the area fixed the bending energy is the
-    energy, up to the constant σA). The round path's value is its own state at the same collar radius where
-    there is one (within 1e-6 nm; both paths take the same radius steps until one of them fails a step), else
-    the linear interpolation between its two neighbours in radius (``interpolated`` true)."""
+    """The stable path against the round one at the stable path's collar radii at or below the round path's
+    first unstable state: per radius, each of ``keys`` on both paths and their ratio, and the ratio of the
+    energy's rise above the unpinched state (the energy barrier). The energy is the discrete internal
+    energy ``internal_energy_pNnm`` where the rows have it (ALE: Helfrich plus the C0 edge terms, the
+    energy whose rise is the collar's work at fixed area; the Helfrich part alone misses it by several per
+    cent on the quick mesh), else ``bending_energy_pNnm``; ``energy_key`` says which. The round path's value
+    is its own state at the same collar radius where there is one (within 1e-6 nm; both paths take the same
+    radius steps until one of them fails a step), else the linear interpolation between its two neighbours
+    in radius (``interpolated`` true)."""
     import numpy as np
 
     if len(round_rows) < 2:
         return []
+    energy = "internal_energy_pNnm" if "internal_energy_pNnm" in round_rows[0] else "bending_energy_pNnm"
     radii = np.array([r["collar_radius_nm"] for r in round_rows])
     order = np.argsort(radii)
     unstable = [r["collar_radius_nm"] for r in round_rows if not r.get("stable", 1)]
     below = max(unstable) if unstable else -math.inf       # the round path's stable part is not compared
-    e0 = (round_rows[0]["bending_energy_pNnm"], stable_rows[0]["bending_energy_pNnm"])
     out = []
     for row in stable_rows[1:]:
         radius = row["collar_radius_nm"]
@@ -502,14 +505,15 @@ def compare_paths(round_rows: list, stable_rows: list, keys=("line_load_pN_per_n
             continue
         nearest = int(np.argmin(np.abs(radii - radius)))
         matched = abs(radii[nearest] - radius) < 1e-6
-        entry = {"collar_radius_nm": radius, "interpolated": not matched, "stable": row.get("stable", 1)}
-        for q in dict.fromkeys(keys + ("bending_energy_pNnm",)):
+        entry = {"collar_radius_nm": radius, "interpolated": not matched, "stable": row.get("stable", 1),
+                 "energy_key": energy}
+        for q in dict.fromkeys(keys + (energy,)):
             value = (round_rows[nearest][q] if matched else
                      float(np.interp(radius, radii[order], np.array([r[q] for r in round_rows])[order])))
             entry[f"round_{q}"], entry[f"stable_{q}"] = value, row[q]
             entry[f"{q}_ratio"] = row[q] / value if value else math.nan
-        rise = entry["round_bending_energy_pNnm"] - e0[0]
-        entry["energy_rise_ratio"] = (entry["stable_bending_energy_pNnm"] - e0[1]) / rise if rise else math.nan
+        rise = entry[f"round_{energy}"] - round_rows[0][energy]
+        entry["energy_rise_ratio"] = (entry[f"stable_{energy}"] - stable_rows[0][energy]) / rise if rise else math.nan
         out.append(entry)
     return out
 

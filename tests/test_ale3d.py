@@ -359,6 +359,44 @@ def test_fixed_area_tube_follows_its_twin_and_keeps_its_area(ale_area_tube):
         model.tension.value = saved
 
 
+def test_internal_energy_balances_the_collar_work_along_the_round_path(ale_area_tube):
+    """At fixed area a path of equilibria is conservative: the discrete internal energy Π_int (Helfrich and
+    the C0 edge terms: AleShellModel.record) rises by the collar's work ∫ P dV_c (V_c the band-weighted
+    volume the collar potential P·V_c is made of). From the unpinched tube to a collar radius 0.75 nm smaller
+    in 12 radius steps, the work by the trapezoid rule extrapolated (Richardson, from the steps and every
+    second step; it moves the work by 1.2e-4 of it) meets ΔΠ_int within 5e-3 (measured: work 17.158 pN·nm,
+    ΔΠ_int 17.215, +0.33 %: what ALE's tangential residual, left to the mesh equation, does not conserve;
+    on the L = 40 nm tube 0.34 % to 19.25 nm). The Helfrich part alone (``bending_energy_pNnm``) misses the
+    work by the edge terms' share (measured 16.518 pN·nm, −3.7 %; −5.4 % on the L = 40 nm tube), more
+    than the check allows: the energy to compare between paths is Π_int."""
+    from solvers.newton import assemble_scalar
+
+    cfg, model, start = ale_area_tube
+    model.restore(start)
+    model.set_control("radius")
+    r0 = model.ring_radius()
+    volume0 = assemble_scalar(model.scalar_forms["collar_volume"])
+    first = model.record()
+    pressures, volumes = [0.0], [volume0]
+    for k in range(1, 13):
+        model.set_load(r0 - 0.0625 * k)
+        assert model.equilibrate().converged
+        rec = model.record()
+        pressures.append(rec["pressure_pN_per_nm2"])
+        volumes.append(rec["collar_potential_pNnm"] / rec["pressure_pN_per_nm2"])
+
+    def trapezoid(stride):
+        p, v = pressures[::stride], volumes[::stride]
+        return -sum(0.5 * (p[i] + p[i + 1]) * (v[i + 1] - v[i]) for i in range(len(p) - 1))
+
+    work = trapezoid(1) + (trapezoid(1) - trapezoid(2)) / 3.0
+    rise = rec["internal_energy_pNnm"] - first["internal_energy_pNnm"]
+    bending_rise = rec["bending_energy_pNnm"] - first["bending_energy_pNnm"]
+    print(f"work {work:.4f} (trapezoid {trapezoid(1):.4f}), ΔΠ_int {rise:.4f}, ΔE_bending {bending_rise:.4f} pN·nm")
+    assert rise == pytest.approx(work, rel=5e-3)
+    assert abs(bending_rise / work - 1.0) > 2e-2          # why the paths are compared by Π_int
+
+
 def test_short_fixed_area_tube_buckles_into_the_n2_pair():
     """The study's short clamped tube (L = 40 nm, collar at mid-height; benchmarks/ale3d.md, "The study's
     tube: area fixed"): with its area fixed the tension falls to −3.8 pN/nm within 1 nm of constriction,

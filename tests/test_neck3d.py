@@ -35,7 +35,8 @@ def test_fourier_amplitudes_of_a_known_ring():
 def test_stable_path_is_compared_with_the_round_one_past_its_first_unstable_state():
     """compare_paths: only the stable path's radii at or below the round path's first unstable state are
     compared; at a radius both paths have, the round state's own values; between two of its radii, the
-    linear interpolation; the energy rise is measured from each path's unpinched state."""
+    linear interpolation; the energy rise is measured from each path's unpinched state, in the internal
+    energy where the rows have it."""
     from studies.neck3d import compare_paths
 
     def row(radius, load, energy, stable=1):
@@ -53,6 +54,13 @@ def test_stable_path_is_compared_with_the_round_one_past_its_first_unstable_stat
     assert between["bending_energy_pNnm_ratio"] == pytest.approx(1320.0 / 1400.0, rel=1e-12)
     assert between["energy_rise_ratio"] == pytest.approx(320.0 / 400.0, rel=1e-12)
     assert compare_paths(round_rows[:2], stable_rows) == []          # a round path that stays stable: nothing
+    assert at["energy_key"] == "bending_energy_pNnm"
+    for rows in (round_rows, stable_rows):           # with the internal energy (ALE), its rise is compared
+        for r in rows:
+            r["internal_energy_pNnm"] = 2.0 * r["bending_energy_pNnm"]
+    at = compare_paths(round_rows, stable_rows)[0]
+    assert at["energy_key"] == "internal_energy_pNnm" and at["round_internal_energy_pNnm"] == 2600.0
+    assert at["energy_rise_ratio"] == pytest.approx(500.0 / 600.0, rel=1e-12)
 
 
 def test_axisym_twin_solves_at_the_radius_asked():
