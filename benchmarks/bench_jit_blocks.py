@@ -1,0 +1,178 @@
+"""Cold-JIT cost of the ALE Jacobian, whole and split into component blocks (issue #7 item 9).
+
+The ALE model's Jacobian (``solvers/ale3d.py``, ``jacobian_form``) is one form whose interior-facet
+kernel is ~58,000 lines of straight-line C per quadrature point; the C compiler's time grows faster
+than linearly with it. This script measures, each in a child process with an empty JIT cache
+(``HOME`` a new directory):
+
+* ``whole``: the Jacobian as the model compiles it;
+* ``trial``: the block of one trial component (du → (du₀, 0, 0)), all test components;
+* ``block``: one test and one trial component ((v₀, 0, 0), (du₀, 0, 0)): one of nine blocks;
+
+and then, in the user's (warm) cache, whether the nine blocks assembled into one matrix give the whole
+Jacobian (relative Frobenius difference) and how long that assembly takes against the whole form's
+(best of 3), at a squeezed state (collar radius 19.5 nm) of ``neck3d_buckling_quick``.
+
+Usage: ``.venv/bin/python benchmarks/bench_jit_blocks.py [whole trial block assemble]`` (default:
+all four). Run it alone on the machine: the figures are wall times.
+"""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+import traceback
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+OPTIONS = ["fem.mesh_size=8.0", "fem.collar_mesh_size=2.0"]      # the kernel does not depend on the mesh
+
+
+def build_capturing(options):
+    """The model of ``neck3d_buckling_quick`` with ``options``, and the UFL Jacobian it compiled (or, with
+    ``stop`` true, only the Jacobian: the build stops before compiling it)."""
+    from constrict import compat
+    from constrict.config import load_config
+    from studies import neck3d
+    import solvers.ale3d as ale3d
+
+    original, captured = compat.form, {}
+
+    def capture(expression, optimize=True):
+        if "jacobian_form" in (traceback.extract_stack()[-2].line or ""):
+            captured["jacobian"] = expression
+        return original(expression, optimize)
+
+    ale3d.compat.form = capture
+    try:
+        model = neck3d.build_model(load_config("neck3d_buckling_quick", options))
+    finally:
+        ale3d.compat.form = original
+    return model, captured["jacobian"]
+
+
+def capture_only(options):
+    """The UFL Jacobian of the model, without compiling it (the build is stopped there)."""
+    from constrict import compat
+    from constrict.config import load_config
+    from studies import neck3d
+    import solvers.ale3d as ale3d
+
+    original, captured = compat.form, {}
+
+    class Captured(Exception):
+        pass
+
+    def capture(expression, optimize=True):
+        if "jacobian_form" in (traceback.extract_stack()[-2].line or ""):
+            captured["jacobian"] = expression
+            raise Captured
+        return original(expression, optimize)
+
+    ale3d.compat.form = capture
+    try:
+        neck3d.build_model(load_config("neck3d_buckling_quick", options))
+    except Captured:
+        pass
+    finally:
+        ale3d.compat.form = original
+    return captured["jacobian"]
+
+
+def block(jacobian, test: int | None, trial: int):
+    """The Jacobian with the trial function restricted to component ``trial`` and, unless ``test`` is None,
+    the test function to component ``test`` (a vector P2 space of 3 components)."""
+    import ufl
+    from ufl.algorithms import expand_derivatives
+
+    expanded = expand_derivatives(jacobian)
+    v, du = sorted(expanded.arguments(), key=lambda a: a.number())
+    mapping = {du: ufl.as_vector([du[i] if i == trial else 0 for i in range(3)])}
+    if test is not None:
+        mapping[v] = ufl.as_vector([v[i] if i == test else 0 for i in range(3)])
+    return expand_derivatives(ufl.replace(expanded, mapping))
+
+
+def child(kind: str) -> dict:
+    from constrict import compat
+
+    jacobian = capture_only(OPTIONS)
+    form = {"whole": lambda: jacobian, "trial": lambda: block(jacobian, None, 0),
+            "block": lambda: block(jacobian, 0, 0)}[kind]()
+    start = time.perf_counter()
+    compat.form(form)
+    return {"kind": kind, "compile_s": time.perf_counter() - start}
+
+
+def in_fresh_cache(kind: str) -> dict:
+    with tempfile.TemporaryDirectory(prefix="jit-home-") as home:
+        env = {**os.environ, "HOME": home, "PYTHONPATH": str(REPO)}
+        res = subprocess.run([sys.executable, __file__, "--child", kind], env=env, capture_output=True, text=True,
+                             timeout=7200)
+    if res.returncode != 0:
+        raise RuntimeError(f"child {kind} failed: {res.stderr[-2000:]}")
+    return json.loads(res.stdout.strip().splitlines()[-1])
+
+
+def assemble_blocks() -> dict:
+    from dolfinx.fem import petsc as fem_petsc
+
+    from constrict import compat
+
+    model, jacobian = build_capturing(["fem.mesh_size=4.0", "fem.collar_mesh_size=1.0"])
+    assert model.solve_at(0.0).converged
+    model.set_control("radius")
+    model.set_load(19.5)
+    assert model.equilibrate().converged
+    start = time.perf_counter()
+    blocks = [compat.form(block(jacobian, a, b)) for a in range(3) for b in range(3)]
+    compile_s = time.perf_counter() - start
+    whole = model.jacobian_form
+    a_whole, a_blocks = fem_petsc.create_matrix(whole), fem_petsc.create_matrix(whole)
+
+    def best(fn, n=3):
+        times = []
+        for _ in range(n):
+            t = time.perf_counter()
+            fn()
+            times.append(time.perf_counter() - t)
+        return min(times)
+
+    def assemble_whole():
+        a_whole.zeroEntries()
+        fem_petsc.assemble_matrix(a_whole, whole)
+        a_whole.assemble()
+
+    def assemble_split():
+        a_blocks.zeroEntries()
+        for form in blocks:
+            fem_petsc.assemble_matrix(a_blocks, form)
+        a_blocks.assemble()
+
+    t_whole, t_blocks = best(assemble_whole), best(assemble_split)
+    difference = a_blocks.copy()
+    difference.axpy(-1.0, a_whole)
+    return {"dofs": model.num_dofs, "blocks_compile_s": compile_s, "assemble_whole_s": t_whole,
+            "assemble_blocks_s": t_blocks, "relative_difference": difference.norm() / a_whole.norm()}
+
+
+def main(argv) -> int:
+    if argv[:1] == ["--child"]:
+        print(json.dumps(child(argv[1])))
+        return 0
+    kinds = argv or ["whole", "trial", "block", "assemble"]
+    print(f"# {time.strftime('%Y-%m-%d %H:%M')}, C flags {os.environ.get('CONSTRICT_JIT_CFLAGS', '-O1')}")
+    for kind in kinds:
+        if kind == "assemble":
+            print(json.dumps(assemble_blocks()), flush=True)
+        else:
+            print(json.dumps(in_fresh_cache(kind)), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
