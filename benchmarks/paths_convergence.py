@@ -18,8 +18,9 @@ extrapolate), else the last change |q₃ − q₂| (said so).
 A path's value at a collar radius is the linear interpolation between its two states around it (the
 column ``from state`` gives the distance, nm, to the nearest one: the runs step 0.25 nm from the
 unpinched radius, so most targets lie 0.001 nm from a state, and the last, the run's own end, on one).
-An interval whose inner state left a saddle spans two branches (the flow's jump): such a value is marked †
-and left out of the extrapolation.
+An interval whose inner state left a saddle spans two branches (the flow's jump): there the outer state's
+branch is extrapolated linearly from its last two states, and where that reaches more than 5 % of the
+interval in, the value is marked † and left out of the extrapolation.
 
 Usage: ``.venv/bin/python benchmarks/paths_convergence.py H1=RUN_DIR1 H2=RUN_DIR2 H3=RUN_DIR3
 [--radii 18.75,18.5,18.25,18.0]`` (H: the far mesh size, nm).
@@ -52,9 +53,14 @@ def at_radius(rows: list[dict], key: str, radius: float) -> tuple[float, float, 
     nearest = min(distances)
     if nearest < 1e-6:                      # a state of the path (the run's end, to rounding)
         return rows[distances.index(nearest)][key], nearest, False
-    for a, b in zip(rows, rows[1:]):
+    for i, (a, b) in enumerate(zip(rows, rows[1:])):
         hi, lo = a[RADIUS], b[RADIUS]
         if lo <= radius <= hi and hi > lo:
+            if b.get("left_saddle", 0.0) > 0.5 and i > 0 and rows[i - 1][RADIUS] > hi:
+                # b is on another branch: extrapolate a's branch from its two states (a and the one before)
+                before = rows[i - 1]
+                slope = (a[key] - before[key]) / (a[RADIUS] - before[RADIUS])
+                return a[key] + slope * (radius - hi), nearest, (hi - radius) > 0.05 * (hi - lo)
             t = (hi - radius) / (hi - lo)
             return a[key] + t * (b[key] - a[key]), nearest, b.get("left_saddle", 0.0) > 0.5
     return math.nan, nearest, False
@@ -121,7 +127,8 @@ def main(argv=None) -> int:
                   f"**{a['load_ratio']:.4f}**{mark} | {a['stable_rise']:.1f}{mark} | {a['round_rise']:.1f} | "
                   f"**{a['rise_ratio']:.4f}**{mark} |")
     if any(fig["at"][r]["across_exit"] for _, fig in meshes for r in radii):
-        print("\n† interpolated between a state before and one after a saddle exit (two branches): not used below")
+        print("\n† in an interval that ends in a saddle exit (two branches), extrapolated more than 5 % of it from "
+              "the outer state's branch: not used below")
     far = max(max(fig["at"][r]["from_state"] for r in radii) for _, fig in meshes)
     print(f"\nlargest distance from a target radius to the nearest state of either path: {far:.4f} nm")
     if len(meshes) == 3:

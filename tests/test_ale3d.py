@@ -472,8 +472,8 @@ def test_short_tube_relaxes_onto_the_buckled_branch():
 
 def test_buckling_quick_study_finds_the_bifurcation_and_follows_both_paths(run_constrict, tmp_path):
     """`constrict run neck3d_buckling_quick` (issue #8's quick study, on the 8-fold symmetric mesh, follow =
-    "both"; about 25 min alone, slow for its ALE JIT and its stability checks). The round path (measured 5.3
-    min): stays round (n = 2 amplitude below 1e-12), is stable down to one critical point, located by bisection
+    "both"; measured 61 min with two other runs and two test suites beside it, slow for its ALE JIT and its
+    stability checks). The round path (measured 7.2 min): stays round (n = 2 amplitude below 1e-12), is stable down to one critical point, located by bisection
     and the secant of θ (measured 19.0275 nm, line load 4.3821 pN/nm, Λ −4.127 pN/nm; critical.py on the same
     mesh: 19.02755 nm, 4.38205), a symmetry-breaking one (n = 2 at both ends of the bracket), and unstable
     below it. The stable path from the same unpinched state finds the same critical point; its saddle
@@ -482,8 +482,9 @@ def test_buckling_quick_study_finds_the_bifurcation_and_follows_both_paths(run_c
     sideways, its ring centroid 1.05 nm off the axis); every recorded state is stable, and from the critical
     point on flattened (n = 2 amplitude above 0.04), needing less collar load than the round path at the same
     collar radius (against the 3D round path: measured 0.884 at 18.75 nm, 0.820 at 18.5, 0.765 at 18.25,
-    0.711 at 18.0; against the axisymmetric one 0.918, 0.849, 0.791, 0.734) and with a lower energy rise
-    (measured 0.976 of the round path's at 18.5 nm, 0.922 at 18.0)."""
+    0.711 at 18.0; against the axisymmetric one 0.918, 0.849, 0.791, 0.734) and with a lower rise of the
+    internal energy (measured 0.937 of the round path's at 18.75 nm, 0.939 at 18.5, 0.896 at 18.25, 0.882
+    at 18.0)."""
     import csv
     import json
 
@@ -530,6 +531,7 @@ def test_buckling_quick_study_finds_the_bifurcation_and_follows_both_paths(run_c
     compared = summary["stable_vs_round"]
     assert [e["collar_radius_nm"] for e in compared] == [float(r["collar_radius_nm"]) for r in buckled]
     for e in compared[1:]:
+        assert e["energy_key"] == "internal_energy_pNnm"
         assert e["line_load_pN_per_nm_ratio"] < (0.92 if e["collar_radius_nm"] > 18.6 else 0.85)
         if e["collar_radius_nm"] < 18.6:
-            assert e["energy_rise_ratio"] < 1.0
+            assert e["energy_rise_ratio"] < 0.97
