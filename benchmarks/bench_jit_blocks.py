@@ -32,9 +32,14 @@ sys.path.insert(0, str(REPO))
 OPTIONS = ["fem.mesh_size=8.0", "fem.collar_mesh_size=2.0"]      # the kernel does not depend on the mesh
 
 
-def build_capturing(options):
-    """The model of ``neck3d_buckling_quick`` with ``options``, and the UFL Jacobian it compiled (or, with
-    ``stop`` true, only the Jacobian: the build stops before compiling it)."""
+class _Captured(Exception):
+    """Raised to stop the model's build once its Jacobian expression is in hand."""
+
+
+def capture_jacobian(options, build: bool):
+    """The UFL Jacobian of ``neck3d_buckling_quick`` with ``options`` (config overrides), as the model
+    compiles it; with ``build``, also the model (the Jacobian compiled), else None (the build stops
+    before the Jacobian is compiled: nothing of it lands in the cache)."""
     from constrict import compat
     from constrict.config import load_config
     from studies import neck3d
@@ -45,42 +50,19 @@ def build_capturing(options):
     def capture(expression, optimize=True):
         if "jacobian_form" in (traceback.extract_stack()[-2].line or ""):
             captured["jacobian"] = expression
+            if not build:
+                raise _Captured
         return original(expression, optimize)
 
     ale3d.compat.form = capture
+    model = None
     try:
         model = neck3d.build_model(load_config("neck3d_buckling_quick", options))
+    except _Captured:
+        pass
     finally:
         ale3d.compat.form = original
     return model, captured["jacobian"]
-
-
-def capture_only(options):
-    """The UFL Jacobian of the model, without compiling it (the build is stopped there)."""
-    from constrict import compat
-    from constrict.config import load_config
-    from studies import neck3d
-    import solvers.ale3d as ale3d
-
-    original, captured = compat.form, {}
-
-    class Captured(Exception):
-        pass
-
-    def capture(expression, optimize=True):
-        if "jacobian_form" in (traceback.extract_stack()[-2].line or ""):
-            captured["jacobian"] = expression
-            raise Captured
-        return original(expression, optimize)
-
-    ale3d.compat.form = capture
-    try:
-        neck3d.build_model(load_config("neck3d_buckling_quick", options))
-    except Captured:
-        pass
-    finally:
-        ale3d.compat.form = original
-    return captured["jacobian"]
 
 
 def block(jacobian, test: int | None, trial: int):
@@ -100,7 +82,7 @@ def block(jacobian, test: int | None, trial: int):
 def child(kind: str) -> dict:
     from constrict import compat
 
-    jacobian = capture_only(OPTIONS)
+    _, jacobian = capture_jacobian(OPTIONS, build=False)
     form = {"whole": lambda: jacobian, "trial": lambda: block(jacobian, None, 0),
             "block": lambda: block(jacobian, 0, 0)}[kind]()
     start = time.perf_counter()
@@ -123,7 +105,7 @@ def assemble_blocks() -> dict:
 
     from constrict import compat
 
-    model, jacobian = build_capturing(["fem.mesh_size=4.0", "fem.collar_mesh_size=1.0"])
+    model, jacobian = capture_jacobian(["fem.mesh_size=4.0", "fem.collar_mesh_size=1.0"], build=True)
     assert model.solve_at(0.0).converged
     model.set_control("radius")
     model.set_load(19.5)
