@@ -34,8 +34,11 @@ import math
 import sys
 from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from studies.neck3d import INTERNAL_ENERGY as INTERNAL, energy_key  # noqa: E402
+
 LOAD, ENERGY, RADIUS = "line_load_pN_per_nm", "bending_energy_pNnm", "collar_radius_nm"
-INTERNAL = "internal_energy_pNnm"     # ALE runs since 2026-12-17: Helfrich + C0 edge terms (the conserved one)
 
 
 def read_series(path: Path) -> list[dict]:
@@ -72,7 +75,7 @@ def path_figures(run_dir: Path, radii: list[float]) -> dict:
     round_ = read_series(run_dir / "series_3d_round.csv")
     summary = json.loads((run_dir / "summary.json").read_text())
     critical = summary["critical_points"][0] if summary.get("critical_points") else {}
-    energy = INTERNAL if INTERNAL in stable[0] and INTERNAL in round_[0] else ENERGY
+    energy = energy_key(set(stable[0]) & set(round_[0]))
     out = {"energy": energy, "dofs": int(stable[0]["dofs"]), "critical_radius": critical.get(RADIUS, math.nan),
            "critical_load": critical.get(LOAD, math.nan), "at": {}}
     for radius in radii:

@@ -163,7 +163,20 @@ def stability_columns(model, known=None) -> dict:
 
 #: the record's quantities interpolated to a critical point (solvers/critical.py)
 CRITICAL_KEYS = ("collar_radius_nm", "pinch_radius_nm", "constriction_nm", "line_load_pN_per_nm", "pressure_pN_per_nm2",
-                 "tension_pN_per_nm", "bending_energy_pNnm", "axial_force_pN", "ring_half_min_width_nm", "mode2_amplitude")
+                 "tension_pN_per_nm", "bending_energy_pNnm", "internal_energy_pNnm", "axial_force_pN",
+                 "ring_half_min_width_nm", "mode2_amplitude")
+
+
+#: the series column of the energy to compare between paths, where the model records it (ALE: Helfrich plus
+#: the C0 edge terms, whose rise at fixed area is the collar's work; AleShellModel.record)
+INTERNAL_ENERGY = "internal_energy_pNnm"
+
+
+def energy_key(columns) -> str:
+    """The energy column to compare in a series with ``columns``: ``internal_energy_pNnm`` where there is one,
+    else the Helfrich part alone, ``bending_energy_pNnm`` (which misses the collar's work by the edge terms'
+    share: 4–6 % on the quick mesh, benchmarks/ale3d.md)."""
+    return INTERNAL_ENERGY if INTERNAL_ENERGY in columns else "bending_energy_pNnm"
 
 
 class AxisymTwin:
@@ -493,7 +506,7 @@ def compare_paths(round_rows: list, stable_rows: list, keys=("line_load_pN_per_n
 
     if len(round_rows) < 2:
         return []
-    energy = "internal_energy_pNnm" if "internal_energy_pNnm" in round_rows[0] else "bending_energy_pNnm"
+    energy = energy_key(round_rows[0])
     radii = np.array([r["collar_radius_nm"] for r in round_rows])
     order = np.argsort(radii)
     unstable = [r["collar_radius_nm"] for r in round_rows if not r.get("stable", 1)]
@@ -560,12 +573,13 @@ def plot(run_dir: Path, cfg, figures: bool = True) -> dict:
     c3 = s3["constriction_nm"]
     a_load.plot(c3, s3["line_load_pN_per_nm"], "o-", ms=3, label="3D")
     a_stiff.plot(c3, stiffness(c3, s3["line_load_pN_per_nm"]), "o-", ms=3, label="3D")
-    a_energy.plot(c3, s3["bending_energy_pNnm"], "o-", ms=3, label="3D")
+    e3 = energy_key(s3)
+    a_energy.plot(c3, s3[e3], "o-", ms=3, label="3D")
     if sr is not None:
         cr, stable_r = sr["constriction_nm"], sr["stable"] > 0.5
         _plot_branch(a_load, cr, sr["line_load_pN_per_nm"], stable_r, "C1", "3D round path")
         _plot_branch(a_stiff, cr, stiffness(cr, sr["line_load_pN_per_nm"]), stable_r, "C1", "3D round path")
-        _plot_branch(a_energy, cr, sr["bending_energy_pNnm"], stable_r, "C1", "3D round path")
+        _plot_branch(a_energy, cr, sr[e3], stable_r, "C1", "3D round path")
     if sa is not None:
         ca = sa["constriction_nm"]
         a_load.plot(ca, sa["line_load_pN_per_nm"], "k--", label="axisymmetric")
@@ -592,7 +606,7 @@ def plot(run_dir: Path, cfg, figures: bool = True) -> dict:
         a_count.set_ylabel("count / fraction")
     a_load.set_ylabel("line load P·h (pN/nm)")
     a_stiff.set_ylabel("stiffness d(line load)/d(constriction) (pN/nm²)")
-    a_energy.set_ylabel("bending energy (pN·nm)")
+    a_energy.set_ylabel(ENERGY_LABELS[e3])
     a_oval.set_ylabel("collar ring: |c_n|/c_0")
     for ax in axes.flat:
         ax.set_xlabel("constriction (nm)")
@@ -616,6 +630,11 @@ def plot(run_dir: Path, cfg, figures: bool = True) -> dict:
     return out
 
 
+#: axis labels of the 3D energy columns (energy_key; the axisymmetric curve beside it is its Helfrich energy)
+ENERGY_LABELS = {INTERNAL_ENERGY: "energy (pN·nm; 3D: Helfrich + C0 edge terms)",
+                 "bending_energy_pNnm": "bending energy (pN·nm)"}
+
+
 def _critical_mode(point: dict) -> int:
     """The azimuthal number of the mode that went unstable at a critical point of summary.json: the saddle
     exit's seed mode if the path left it there, else the mode nearest zero at the bracket's unstable end."""
@@ -636,7 +655,7 @@ def _plot_branch(ax, x, y, stable, color: str, label: str):
 
 
 def _plot_against_collar_radius(fig_dir: Path, cfg, s3, sa, criticals, sr=None) -> Path:
-    """Line load and bending energy against the collar radius (the controlled quantity: 3D and round
+    """Line load and energy (:func:`energy_key`) against the collar radius (the controlled quantity: 3D and round
     path compared at the same collar, where a buckled neck's pinch radius mixes its flattening and its
     sideways shift with its narrowing), unstable states crossed, the critical points marked; and the
     collar ring's half least width and centroid offset (how far the neck really narrowed, and moved). ``sr``:
@@ -646,18 +665,21 @@ def _plot_against_collar_radius(fig_dir: Path, cfg, s3, sa, criticals, sr=None) 
 
     fig, (a_load, a_energy, a_ring) = plt.subplots(1, 3, figsize=(14.5, 4.2))
     r3, unstable = s3["collar_radius_nm"], s3["stable"] < 0.5
-    for ax, key, label in ((a_load, "line_load_pN_per_nm", "line load P·h (pN/nm)"),
-                           (a_energy, "bending_energy_pNnm", "bending energy (pN·nm)")):
+    e3 = energy_key(s3)
+    for ax, key, axisym_key, label in (
+            (a_load, "line_load_pN_per_nm", "line_load_pN_per_nm", "line load P·h (pN/nm)"),
+            (a_energy, e3, "bending_energy_pNnm", ENERGY_LABELS[e3])):
         ax.plot(r3, s3[key], "o-", ms=3, label="3D (stable path)" if sr is not None else "3D")
         if np.any(unstable):
             ax.plot(r3[unstable], s3[key][unstable], "rx", ms=7, label="3D unstable")
         if sr is not None:
             _plot_branch(ax, sr["collar_radius_nm"], sr[key], sr["stable"] > 0.5, "C1", "3D round path")
         if sa is not None:
-            ax.plot(sa["collar_radius_nm"], sa[key], "k--", label="axisymmetric (round)")
+            ax.plot(sa["collar_radius_nm"], sa[axisym_key], "k--", label="axisymmetric (round)")
         for point in criticals:
-            ax.plot([point["collar_radius_nm"]], [point[key]], "kD", ms=7, mfc="none",
-                    label=f"critical point (n = {_critical_mode(point)})")
+            if key in point:
+                ax.plot([point["collar_radius_nm"]], [point[key]], "kD", ms=7, mfc="none",
+                        label=f"critical point (n = {_critical_mode(point)})")
         ax.set_ylabel(label)
     if "ring_half_min_width_nm" in s3:
         a_ring.plot(r3, s3["ring_half_min_width_nm"], "o-", ms=3, label="collar ring: half least width")
