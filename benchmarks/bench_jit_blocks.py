@@ -24,7 +24,6 @@ import subprocess
 import sys
 import tempfile
 import time
-import traceback
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
@@ -38,45 +37,40 @@ class _Captured(Exception):
 
 def capture_jacobian(options, build: bool):
     """The UFL Jacobian of ``neck3d_buckling_quick`` with ``options`` (config overrides), as the model
-    compiles it; with ``build``, also the model (the Jacobian compiled), else None (the build stops
-    before the Jacobian is compiled: nothing of it lands in the cache)."""
-    from constrict import compat
+    compiles it (its first :class:`solvers.split_forms.SplitBilinearForm`); with ``build``, also the model
+    (the Jacobian compiled whole), else None (the build stops before the Jacobian is compiled: nothing of
+    it lands in the cache)."""
     from constrict.config import load_config
+    from solvers.split_forms import SplitBilinearForm
     from studies import neck3d
-    import solvers.ale3d as ale3d
 
-    original, captured = compat.form, {}
+    original, captured = SplitBilinearForm.compile, {}
 
-    def capture(expression, optimize=True):
-        if "jacobian_form" in (traceback.extract_stack()[-2].line or ""):
-            captured["jacobian"] = expression
-            if not build:
-                raise _Captured
-        return original(expression, optimize)
+    def capture(expression, blocks=1, optimize=True):
+        captured.setdefault("jacobian", expression)
+        if not build:
+            raise _Captured
+        return original(expression, blocks, optimize)
 
-    ale3d.compat.form = capture
+    SplitBilinearForm.compile = capture
     model = None
     try:
-        model = neck3d.build_model(load_config("neck3d_buckling_quick", options))
+        model = neck3d.build_model(load_config("neck3d_buckling_quick", options + ["fem.jacobian_blocks=1"]))
     except _Captured:
         pass
     finally:
-        ale3d.compat.form = original
+        SplitBilinearForm.compile = original
     return model, captured["jacobian"]
 
 
 def block(jacobian, test: int | None, trial: int):
-    """The Jacobian with the trial function restricted to component ``trial`` and, unless ``test`` is None,
-    the test function to component ``test`` (a vector P2 space of 3 components)."""
-    import ufl
-    from ufl.algorithms import expand_derivatives
+    """The Jacobian's block of trial component ``trial`` and, unless ``test`` is None, test component
+    ``test`` (:func:`solvers.split_forms.component_blocks`, as the model splits it)."""
+    from solvers.split_forms import component_blocks
 
-    expanded = expand_derivatives(jacobian)
-    v, du = sorted(expanded.arguments(), key=lambda a: a.number())
-    mapping = {du: ufl.as_vector([du[i] if i == trial else 0 for i in range(3)])}
-    if test is not None:
-        mapping[v] = ufl.as_vector([v[i] if i == test else 0 for i in range(3)])
-    return expand_derivatives(ufl.replace(expanded, mapping))
+    if test is None:
+        return component_blocks(jacobian, 3)[trial]
+    return component_blocks(jacobian, 9)[3 * test + trial]
 
 
 def child(kind: str) -> dict:
@@ -101,9 +95,7 @@ def in_fresh_cache(kind: str) -> dict:
 
 
 def assemble_blocks() -> dict:
-    from dolfinx.fem import petsc as fem_petsc
-
-    from constrict import compat
+    from solvers.split_forms import SplitBilinearForm
 
     model, jacobian = capture_jacobian(["fem.mesh_size=4.0", "fem.collar_mesh_size=1.0"], build=True)
     assert model.solve_at(0.0).converged
@@ -111,10 +103,10 @@ def assemble_blocks() -> dict:
     model.set_load(19.5)
     assert model.equilibrate().converged
     start = time.perf_counter()
-    blocks = [compat.form(block(jacobian, a, b)) for a in range(3) for b in range(3)]
+    split = SplitBilinearForm.compile(jacobian, 9)
     compile_s = time.perf_counter() - start
     whole = model.jacobian_form
-    a_whole, a_blocks = fem_petsc.create_matrix(whole), fem_petsc.create_matrix(whole)
+    a_whole, a_blocks = whole.create_matrix(), split.create_matrix()
 
     def best(fn, n=3):
         times = []
@@ -124,17 +116,14 @@ def assemble_blocks() -> dict:
             times.append(time.perf_counter() - t)
         return min(times)
 
-    def assemble_whole():
-        a_whole.zeroEntries()
-        fem_petsc.assemble_matrix(a_whole, whole)
-        a_whole.assemble()
+    def assembled(form, A):
+        def run():
+            A.zeroEntries()
+            form.assemble(A, [])
+            A.assemble()
+        return run
 
-    def assemble_split():
-        a_blocks.zeroEntries()
-        for form in blocks:
-            fem_petsc.assemble_matrix(a_blocks, form)
-        a_blocks.assemble()
-
+    assemble_whole, assemble_split = assembled(whole, a_whole), assembled(split, a_blocks)
     t_whole, t_blocks = best(assemble_whole), best(assemble_split)
     difference = a_blocks.copy()
     difference.axpy(-1.0, a_whole)

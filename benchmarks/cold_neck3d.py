@@ -2,7 +2,9 @@
 
 Run with an empty JIT cache (FFCx/dolfinx cache under ``$HOME/.cache/fenics``):
 
-    HOME=$(mktemp -d) .venv/bin/python benchmarks/cold_neck3d.py [config]
+    HOME=$(mktemp -d) .venv/bin/python benchmarks/cold_neck3d.py [config [SECTION.KEY=VALUE ...]]
+
+(e.g. ``neck3d_buckling_quick fem.jacobian_blocks=9``: the overrides as ``constrict run --set``)
 
 prints the wall time of: the model build (residual, Jacobian, load and
 scalar forms compiled), the first solve at zero load, the first stability
@@ -23,7 +25,7 @@ from studies import neck3d  # noqa: E402
 
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
-    cfg = load_config(argv[0] if argv else "neck3d_tube_quick")
+    cfg = load_config(argv[0] if argv else "neck3d_tube_quick", argv[1:])
     t0 = time.perf_counter()
     model = neck3d.build_model(cfg)
     t1 = time.perf_counter()

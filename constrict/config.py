@@ -741,6 +741,11 @@ class Neck3dFemSection:
     relax_rtol: float = param(1e-7, type=float, gt=0.0, le=1e-2,
                               doc="fewer passes when the response (pressure or collar radius) changed less than this "
                                   "(relative) in the last one")
+    jacobian_blocks: int = param(1, type=int, ge=1, le=9,
+                                 doc='"ale": the Jacobian and the stability Hessian compiled whole (1) or in 3 (per '
+                                     'trial component) or 9 (per test × trial component pair) blocks: the same matrix, '
+                                     'a cold compile about 5× shorter with 9, each assembly about 2.5× longer '
+                                     '(solvers/split_forms.py, benchmarks/jit.md)')
     quadrature_degree: int = param(6, type=int, ge=2, le=12,
                                    doc="quadrature degree of every form but the collar band's terms")
     collar_quadrature_degree: int = param(12, type=int, ge=2, le=20,
@@ -778,6 +783,11 @@ class Neck3dConfig:
             raise ConfigError(f"fem.collar_mesh_size = {f.collar_mesh_size:g} must be <= fem.mesh_size = {f.mesh_size:g} (nm)")
         if f.mesh_symmetry in (1, 2):
             raise ConfigError(f"fem.mesh_symmetry = {f.mesh_symmetry} must be 0 (none) or at least 3 sectors")
+        if f.jacobian_blocks not in (1, 3, 9):
+            raise ConfigError(f"fem.jacobian_blocks = {f.jacobian_blocks} must be 1 (whole), 3 or 9 (component blocks)")
+        if f.jacobian_blocks != 1 and f.formulation != "ale":
+            raise ConfigError(f'fem.jacobian_blocks = {f.jacobian_blocks} needs fem.formulation = "ale" (the '
+                              'Lagrangian shell compiles its Jacobian whole); set fem.jacobian_blocks = 1')
         if f.formulation == "ale" and c.direction != "normal":
             raise ConfigError(f'fem.formulation = "ale" needs collar.direction = "normal" (got "{c.direction}": a '
                               "radial band has a tangential part, which a fluid with a uniform tension cannot carry "

@@ -121,6 +121,7 @@ from petsc4py import PETSc
 
 from constrict import compat
 from solvers.newton import Border, NewtonSolver, assemble_scalar
+from solvers.split_forms import SplitBilinearForm
 from solvers.shell3d import (PETSC_PREFIX, BandLoad, ShellModel, chart_measures, collar_measure, element_sizes,
                              shell_surface)
 from weakforms import collar as collar_band
@@ -451,6 +452,9 @@ class AleShellModel(ShellModel):
         self._midedge_stiffness = float(midedge_stiffness)
         self._ring_stiffness = float(ring_stiffness)
         self._tangential_stiffness = float(tangential_stiffness)
+        #: the Jacobian and the stability Hessian compiled whole (1) or in component blocks (3, 9):
+        #: solvers/split_forms.py (a short cold compile, a longer assembly)
+        self.jacobian_blocks = int(getattr(fem_options, "jacobian_blocks", 1))
         # what rebuilt() needs to make the same model on another chart (a remeshed surface)
         self._setup = dict(membrane=membrane, fem_options=fem_options, edges=edges, collar=collar, comm=comm,
                            mesh_stiffness=mesh_stiffness, tangential_stiffness=tangential_stiffness,
@@ -555,7 +559,7 @@ class AleShellModel(ShellModel):
         self.energy = energy
         self._kinematics = kin
         self.residual_form = compat.form(residual)
-        self.jacobian_form = compat.form(ufl.derivative(residual, self.w, du))
+        self.jacobian_form = SplitBilinearForm.compile(ufl.derivative(residual, self.w, du), self.jacobian_blocks)
         self.mesh_forms = (compat.form(mesh_eq), compat.form(ufl.derivative(mesh_eq, self.w, du)))
         self.reaction_form = compat.form(physics)       # ∂Π/∂u: the edge reactions (axial force)
         self._hessian = ufl.derivative(physics, self.w, du)   # compiled by stability() only
@@ -723,7 +727,7 @@ class AleShellModel(ShellModel):
 
         if self._inertia is None:
             if self._stability_tangent == "reduced":
-                self._inertia = ReducedInertia([compat.form(self._hessian)], self.bcs, self.constraint_rows,
+                self._inertia = ReducedInertia([self._compiled_hessian()], self.bcs, self.constraint_rows,
                                                self.comm, prefix=PETSC_PREFIX + "ale_stability_")
             else:
                 v, du = ufl.TestFunction(self.V_u), ufl.TrialFunction(self.V_u)
@@ -733,10 +737,14 @@ class AleShellModel(ShellModel):
                     return f - ufl.dot(f, n) * n
                 penalty = (self.tangential_stiffness * ufl.dot(tangential(du), tangential(v))
                            * self._kinematics.area_density * self._dx)
-                self._inertia = InertiaCheck([compat.form(self._hessian), compat.form(penalty)], self.bcs, 0,
+                self._inertia = InertiaCheck([self._compiled_hessian(), compat.form(penalty)], self.bcs, 0,
                                              self.comm, prefix=PETSC_PREFIX + "ale_stability_")
         border = self._radius_constraint()[1] if self.control == "radius" else None
         return self._inertia.count(border)
+
+    def _compiled_hessian(self):
+        """Hess Π (``_hessian``), compiled as the Jacobian is (``jacobian_blocks``)."""
+        return SplitBilinearForm.compile(self._hessian, self.jacobian_blocks)
 
     @property
     def stability_tangent(self) -> str:

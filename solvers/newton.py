@@ -30,6 +30,7 @@ import dolfinx.fem.petsc as fem_petsc
 from petsc4py import PETSc
 
 from constrict import compat
+from solvers.split_forms import SplitBilinearForm
 
 log = logging.getLogger(__name__)
 
@@ -108,7 +109,8 @@ class NewtonSolver:
 
     Parameters
     ----------
-    residual, jacobian : compiled dolfinx forms of F and dF/dw.
+    residual, jacobian : compiled dolfinx forms of F and dF/dw (the Jacobian may be a
+        :class:`solvers.split_forms.SplitBilinearForm`: the sum of compiled blocks).
     w : the unknown Function (solution updated in place).
     bcs : Dirichlet conditions (their values may change between solves).
     prefix : PETSc options prefix.
@@ -117,7 +119,7 @@ class NewtonSolver:
 
     def __init__(self, residual, jacobian, w, bcs, prefix="newton_", options=None, extra=(), nodal=()):
         self.residual_form = residual
-        self.jacobian_form = jacobian
+        self.jacobian = SplitBilinearForm.whole(jacobian)
         #: further (residual, jacobian) pairs added to F and J (compiled apart: a change to one does not
         #: recompile the other); their matrix pattern must lie in J's
         self.extra = tuple(extra)
@@ -130,7 +132,7 @@ class NewtonSolver:
         self.prefix = prefix
         self.defaults = dict(default_options() if options is None else options)
         self.vector = fem_petsc.create_vector(residual)
-        self.matrix = fem_petsc.create_matrix(jacobian)
+        self.matrix = self.jacobian.create_matrix()
         self.snes = PETSc.SNES().create(w.function_space.mesh.comm)
         self.snes.setOptionsPrefix(prefix)
         with self.project_defaults():
@@ -153,7 +155,7 @@ class NewtonSolver:
         with b.localForm() as local:
             local.set(0.0)
         fem_petsc.assemble_vector(b, self.residual_form)
-        fem_petsc.apply_lifting(b, [self.jacobian_form], [self.bcs], [x], -1.0)
+        self.jacobian.apply_lifting(b, self.bcs, x, -1.0)
         for residual, jacobian in self.extra:
             fem_petsc.assemble_vector(b, residual)
             fem_petsc.apply_lifting(b, [jacobian], [self.bcs], [x], -1.0)
@@ -170,7 +172,7 @@ class NewtonSolver:
         for _, jacobian in self.extra:
             fem_petsc.assemble_matrix(A, jacobian, self.bcs, diagonal=0.0)
             A.assemble(PETSc.Mat.AssemblyType.FLUSH)
-        fem_petsc.assemble_matrix(A, self.jacobian_form, self.bcs)
+        self.jacobian.assemble(A, self.bcs)
         A.assemble()
         for term in self.nodal:
             term.add_jacobian(A)

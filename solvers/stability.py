@@ -38,11 +38,11 @@ from __future__ import annotations
 import logging
 from dataclasses import dataclass
 
-import dolfinx.fem.petsc as fem_petsc
 import numpy as np
 from petsc4py import PETSc
 
 from solvers.newton import projected_options
+from solvers.split_forms import SplitBilinearForm
 
 log = logging.getLogger(__name__)
 
@@ -106,20 +106,22 @@ class InertiaCheck:
     Parameters
     ----------
     hessian_form : compiled bilinear form of the Lagrangian's Hessian (symmetric), or a list of
-        forms whose sum it is (each assembled in its own sparsity and added to the first).
+        forms whose sum it is (each assembled in its own sparsity and added to the first); each form
+        may be a :class:`solvers.split_forms.SplitBilinearForm` (compiled in component blocks).
     bcs : Dirichlet conditions of the problem (identity rows and columns).
     constraint_rows : global number of constraint rows of the saddle point (the multiplier dofs).
     prefix : PETSc options prefix (``-<prefix>pc_factor_mat_solver_type`` etc. override the defaults).
     """
 
     def __init__(self, hessian_form, bcs, constraint_rows: int, comm, prefix: str = "stability_"):
-        self.forms = list(hessian_form) if isinstance(hessian_form, (list, tuple)) else [hessian_form]
+        forms = list(hessian_form) if isinstance(hessian_form, (list, tuple)) else [hessian_form]
+        self.forms = [SplitBilinearForm.whole(form) for form in forms]
         self.bcs = bcs
         self.constraint_rows = int(constraint_rows)
         self.prefix = prefix
         self.defaults = _default_options(comm.size > 1)
-        self.matrix = fem_petsc.create_matrix(self.forms[0])
-        self._extra = [fem_petsc.create_matrix(form) for form in self.forms[1:]]
+        self.matrix = self.forms[0].create_matrix()
+        self._extra = [form.create_matrix() for form in self.forms[1:]]
         self._merged = False
         self.ksp = PETSc.KSP().create(comm)
         self.ksp.setOptionsPrefix(prefix)
@@ -131,11 +133,11 @@ class InertiaCheck:
         """The tangent at the current state of the forms' coefficients: the sum of the forms (collective)."""
         A = self.matrix
         A.zeroEntries()
-        fem_petsc.assemble_matrix(A, self.forms[0], self.bcs)
+        self.forms[0].assemble(A, self.bcs)
         A.assemble()
         for form, extra in zip(self.forms[1:], self._extra):   # each in its own sparsity, then added
             extra.zeroEntries()
-            fem_petsc.assemble_matrix(extra, form, self.bcs, diagonal=0.0)
+            form.assemble(extra, self.bcs, diagonal=0.0)
             extra.assemble()
             # the first sum makes A's sparsity the union (kept by zeroEntries): a subset afterwards
             A.axpy(1.0, extra, structure=PETSc.Mat.Structure.SUBSET_NONZERO_PATTERN if self._merged
