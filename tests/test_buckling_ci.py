@@ -1,0 +1,69 @@
+"""Issue #8 in the default test run: the round neck's buckling point from a shipped config, in CI.
+
+`constrict run neck3d_buckling_ci` (studies/configs/neck3d_buckling_ci.toml): the L = 40 nm clamped,
+fixed-area tube of neck3d_buckling_quick on its 8-fold symmetric mesh at twice the element size (8 nm,
+2 nm at the collar; 8,688 dofs), the round path squeezed from 20 to 19 nm with a stability check per
+step. It runs in the default suite because its Jacobian and stability Hessian are compiled in nine
+component blocks (fem.jacobian_blocks = 9, solvers/split_forms.py): measured cold, about 4.5 minutes
+of compiling on this machine (the whole forms: the Jacobian alone 733 s, benchmarks/jit.md); warm,
+about 2 minutes of run.
+
+Measured (Debian 12): stable at 19.75, 19.5 and 19.25 nm, unstable at 19.003 nm with two negative
+pivots beyond the constraints (the cos 2φ, sin 2φ pair); the critical point by four bisections and the
+secant of the softest eigenvalue θ at 19.0670 nm (bracket [19.0655, 19.0812]), line load 4.3877 pN/nm,
+tension −4.154 pN/nm, n = 2 at both ends of the bracket (normal fraction 0.9999). The finer meshes of
+the quick study (benchmarks/ale3d.md): 19.0275 nm / 4.3821 pN/nm (4/1 nm), 19.0132 / 4.3491 (2.83/0.71),
+19.0005 / 4.3326 (2/0.5). The bounds below hold the CI mesh to that: the radius within 0.1 nm of the
+finest mesh's (measured +0.066), the line load within 2 % (measured +1.27 %): a wrong critical point
+(another mode, a limit point, a shifted load) lands outside them.
+"""
+from __future__ import annotations
+
+import csv
+import json
+
+import pytest
+
+FINEST = {"collar_radius_nm": 19.0005, "line_load_pN_per_nm": 4.3326}     # the 2/0.5 nm mesh
+
+
+@pytest.fixture(scope="module")
+def ci_run(run_constrict, tmp_path_factory):
+    out = tmp_path_factory.mktemp("buckling_ci") / "run"
+    res = run_constrict(["neck3d_buckling_ci"], out, timeout=1800)
+    assert res.returncode == 0, res.stderr[-3000:]
+    summary = json.loads((out / "summary.json").read_text())
+    with open(out / "series_3d.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    return out, summary, rows
+
+
+def test_ci_study_finds_the_n2_bifurcation_of_the_round_neck(ci_run):
+    _, summary, _ = ci_run
+    assert summary["stopped"] == "" and summary["follow"] == "round" and summary["stability_checked"]
+    (critical,) = summary["critical_points"]
+    assert critical["estimate"] == "secant of θ" and critical["failed_solves"] == 0
+    low, high = critical["bracket"]
+    assert low < critical["collar_radius_nm"] < high and high - low < 0.02
+    assert critical["theta_at_bracket"][0] < 0 < critical["theta_at_bracket"][1]
+    # a symmetry-breaking bifurcation: the flattening pair, not an axisymmetric limit point
+    assert critical["mode_at_unstable_end"]["n"] == critical["mode_at_stable_end"]["n"] == 2
+    assert critical["mode_at_unstable_end"]["excess"] == 2
+    assert critical["mode_at_unstable_end"]["normal_fraction"] > 0.99
+    assert critical["collar_radius_nm"] == pytest.approx(FINEST["collar_radius_nm"], abs=0.1)
+    assert critical["line_load_pN_per_nm"] == pytest.approx(FINEST["line_load_pN_per_nm"], rel=0.02)
+    assert critical["tension_pN_per_nm"] < -3.0            # the fixed area's compressive tension
+
+
+def test_ci_round_path_stays_round_and_is_unstable_past_the_critical_point(ci_run):
+    out, summary, rows = ci_run
+    critical = summary["critical_points"][0]["collar_radius_nm"]
+    assert float(rows[-1]["collar_radius_nm"]) == pytest.approx(19.0, abs=1e-6)
+    assert summary["remeshes"] == []
+    for r in rows:
+        assert float(r["mode2_amplitude"]) < 1e-10               # round: no mesh imperfection
+        assert abs(float(r["area_error"])) < 1e-9
+        radius = float(r["collar_radius_nm"])
+        assert r["stable"] == ("1" if radius > critical else "0")
+        assert int(r["negative_excess"]) == (0 if radius > critical else 2)
+    assert (out / "figures" / "neck3d_collar_radius.png").stat().st_size > 10_000
