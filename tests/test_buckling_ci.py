@@ -16,6 +16,9 @@ the quick study (benchmarks/ale3d.md): 19.0275 nm / 4.3821 pN/nm (4/1 nm), 19.01
 19.0005 / 4.3326 (2/0.5). The bounds below hold the CI mesh to that: the radius within 0.1 nm of the
 finest mesh's (measured +0.066), the line load within 2 % (measured +1.27 %): a wrong critical point
 (another mode, a limit point, a shifted load) lands outside them.
+
+The same run on two processes (slow: ``-m slow``) gives the same critical point to 1e-12 and the same
+inertia counts at every step.
 """
 from __future__ import annotations
 
@@ -67,3 +70,27 @@ def test_ci_round_path_stays_round_and_is_unstable_past_the_critical_point(ci_ru
         assert r["stable"] == ("1" if radius > critical else "0")
         assert int(r["negative_excess"]) == (0 if radius > critical else 2)
     assert (out / "figures" / "neck3d_collar_radius.png").stat().st_size > 10_000
+
+
+@pytest.mark.slow       # 2 more minutes (measured 1 min 54 s with two other jobs): the default run is long already
+def test_ci_study_on_two_processes_finds_the_same_critical_point_and_counts(ci_run, run_constrict, tmp_path):
+    """`mpirun -n 2`: the same critical point (measured: collar radius and line load equal to 1e-12
+    relative), the same inertia counts at every step (MUMPS ICNTL(13) = 1 in parallel) and the same
+    modes; the two processes' partitions sum their halves of every global quantity."""
+    _, serial, serial_rows = ci_run
+    res = run_constrict(["neck3d_buckling_ci"], tmp_path / "np2", nprocs=2, timeout=1800)
+    assert res.returncode == 0, res.stderr[-3000:]
+    parallel = json.loads((tmp_path / "np2" / "summary.json").read_text())
+    (a,), (b,) = serial["critical_points"], parallel["critical_points"]
+    assert b["collar_radius_nm"] == pytest.approx(a["collar_radius_nm"], rel=1e-9)
+    for key in ("line_load_pN_per_nm", "tension_pN_per_nm", "internal_energy_pNnm"):
+        assert b[key] == pytest.approx(a[key], rel=1e-8), key
+    assert b["mode_at_unstable_end"]["n"] == a["mode_at_unstable_end"]["n"] == 2
+    assert b["mode_at_unstable_end"]["excess"] == a["mode_at_unstable_end"]["excess"]
+    with open(tmp_path / "np2" / "series_3d.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == len(serial_rows)
+    for r, s in zip(rows, serial_rows):
+        assert (r["stable"], r["negative_excess"], r["zero_pivots"], r["lowest_mode_n"]) == \
+            (s["stable"], s["negative_excess"], s["zero_pivots"], s["lowest_mode_n"])
+        assert float(r["line_load_pN_per_nm"]) == pytest.approx(float(s["line_load_pN_per_nm"]), rel=1e-8, abs=1e-10)
