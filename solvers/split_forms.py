@@ -8,11 +8,12 @@ For arguments v (test) and δu (trial) in a vector space of n components, a bili
 an identity of the algebra, so the assembled matrix is the same (measured bit for bit on the ALE
 Jacobian: benchmarks/jit.md). Why split: the ALE Jacobian's interior-facet kernel is ~58,000 lines of
 straight-line C per quadrature point, and the C compiler's time grows faster than linearly with a
-kernel's length. Measured alone on the 2-core machine: the whole ALE Jacobian compiles cold in 733 s,
-one of its nine test × trial blocks in 16 s (×9 ≈ 146 s). The price: each block recomputes the
-state's geometry at the quadrature points, so an assembly takes about 2.5× as long (3.49 s against
-1.42 s at 24,096 dofs). So the split suits cold caches (CI, a user's first run) and few Newton
-iterations; ``blocks = 1`` keeps the whole form.
+kernel's length. Measured (benchmarks/jit.md): the whole ALE Jacobian compiles cold in 733 s alone on
+the 2-core machine, one of its nine test × trial blocks in 16 s; a cold first run of
+``neck3d_buckling_ci`` compiles 249 s with 9 blocks against 955 s whole. The price: each block
+recomputes the state's geometry at the quadrature points, so an assembly takes about 2.5× as long
+(3.49 s against 1.42 s at 24,096 dofs) and a warm run about 1.4× (CPU). So the split suits cold caches
+(CI, a user's first run) and short runs; ``blocks = 1`` keeps the whole form.
 
 The blocks' sum is assembled into one matrix whose sparsity comes from a cheap form with the same
 integral types (``dx``, and ``dS`` where the form has interior-facet terms: dolfinx's pattern depends on

@@ -1,7 +1,9 @@
 """The 3D tube in ALE statics (solvers/ale3d.py) against exact results and its axisymmetric twin.
 
 Marked slow: the ALE model takes 526 s to build cold at -O1, almost all of it compiling its Jacobian
-(benchmarks/ale3d.md; solvers/ale3d.py says why), more than the default test run can spend. Run with
+(benchmarks/ale3d.md; solvers/ale3d.py says why), and its runs are minutes each: more than the default
+test run can spend (fem.jacobian_blocks = 9 cuts the compile 3.8×, benchmarks/jit.md; the default run
+has the CI mesh's buckling point, tests/test_buckling_ci.py). Run with
 ``.venv/bin/python -m pytest -m slow tests/test_ale3d.py``.
 
 Checks: the unpinched tube is the exact equilibrium cylinder (R = √(κ/2σ) =
