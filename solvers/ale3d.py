@@ -711,8 +711,13 @@ class AleShellModel(ShellModel):
         rec["chart_stretch"] = self.chart_stretch
         rec["collar_potential_pNnm"] = float(self.collar.pressure.value) * assemble_scalar(
             self.scalar_forms["collar_volume"])
-        rec["internal_energy_pNnm"] = assemble_scalar(self.scalar_forms["internal"])
+        rec["internal_energy_pNnm"] = self.internal_energy()
         return rec
+
+    def internal_energy(self) -> float:
+        """Π_int (pN·nm): Helfrich plus the C0 interior-penalty and held-normal edge terms at the current
+        state (:meth:`record`; collective)."""
+        return assemble_scalar(self.scalar_forms["internal"])
 
     # ------------------------------------------------------------ stability
     def stability(self):

@@ -170,13 +170,21 @@ CRITICAL_KEYS = ("collar_radius_nm", "pinch_radius_nm", "constriction_nm", "line
 #: the series column of the energy to compare between paths, where the model records it (ALE: Helfrich plus
 #: the C0 edge terms, whose rise at fixed area is the collar's work; AleShellModel.record)
 INTERNAL_ENERGY = "internal_energy_pNnm"
+#: the internal energy continued across remeshes: minus the sum of its jumps at the path's remeshes so far
+#: (a fresh mesh's discrete energy of the same state differs: measured +23 to +29 pN·nm per remesh, 1.5–2 %,
+#: on the buckled path of neck3d_buckling_quick), so that its rise is the sum of rises each on one mesh
+CONTINUED_ENERGY = "internal_energy_continued_pNnm"
 
 
 def energy_key(columns) -> str:
-    """The energy column to compare in a series with ``columns``: ``internal_energy_pNnm`` where there is one,
-    else the Helfrich part alone, ``bending_energy_pNnm`` (which misses the collar's work by the edge terms'
-    share: 4–6 % on the quick mesh, benchmarks/ale3d.md)."""
-    return INTERNAL_ENERGY if INTERNAL_ENERGY in columns else "bending_energy_pNnm"
+    """The energy column to compare in a series with ``columns``: ``internal_energy_continued_pNnm`` where
+    there is one, else ``internal_energy_pNnm`` (its rise is wrong by the remesh jumps), else the Helfrich
+    part alone, ``bending_energy_pNnm`` (which misses the collar's work by the edge terms' share: 4–6 % on
+    the quick mesh, benchmarks/ale3d.md)."""
+    for key in (CONTINUED_ENERGY, INTERNAL_ENERGY):
+        if key in columns:
+            return key
+    return "bending_energy_pNnm"
 
 
 class AxisymTwin:
@@ -331,6 +339,8 @@ def _trace_path(cfg, run, model, first_iterations: int, r0: float, follow: str, 
                    if step > 0 and axi and math.isfinite(axi) else math.nan)   # no relative error of a zero load
         if k.stability:
             rec.update(stability_columns(model, checked.pop(step, None)))
+        if INTERNAL_ENERGY in rec:
+            rec[CONTINUED_ENERGY] = rec[INTERNAL_ENERGY] - energy_shift[0]
         saddle = exits[-1] if exits and exits[-1]["step"] == step else None
         rec.update(left_saddle=int(bool(saddle and saddle["converged"])),
                    saddle_flow_steps=saddle["flow_steps"] if saddle else 0)
@@ -339,6 +349,7 @@ def _trace_path(cfg, run, model, first_iterations: int, r0: float, follow: str, 
     # stability = true: each step is checked by after_step (below), which locates the critical points
     # and, with follow = "stable", leaves the saddles; what it computed is reused by record()
     checked, exits, criticals = {}, [], []
+    energy_shift = [0.0]          # the sum of the internal energy's jumps at the remeshes so far (pN·nm)
     last_stable = None            # (model, load, snapshot, probe) of the previous step, if it was stable
 
     def probe():
@@ -443,9 +454,12 @@ def _trace_path(cfg, run, model, first_iterations: int, r0: float, follow: str, 
             model = new
             fresh_quality.append(new.element_quality()["min_element_quality"])
             info = path.remeshes[-1]
-            run.log.info("remesh %d at collar radius %.4f nm (%s): %d -> %d dofs, Newton %d, %.1f s, quality %.3f",
-                         len(path.remeshes), info["load"], info["why"], info["old_dofs"], info["dofs"],
-                         info["iterations"], info["time_s"], fresh_quality[-1])
+            # the same state at the same collar radius on both meshes (collective)
+            info["internal_energy_jump_pNnm"] = jump = new.internal_energy() - old.internal_energy()
+            energy_shift[0] += jump
+            run.log.info("remesh %d at collar radius %.4f nm (%s): %d -> %d dofs, Newton %d, %.1f s, quality %.3f, "
+                         "internal energy %+.3f pN·nm", len(path.remeshes), info["load"], info["why"], info["old_dofs"],
+                         info["dofs"], info["iterations"], info["time_s"], fresh_quality[-1], jump)
             if fields is not None:
                 reference = new.reference_surface()          # collective
                 if writer is not None:
@@ -498,7 +512,8 @@ def compare_paths(round_rows: list, stable_rows: list, keys=("line_load_pN_per_n
     energy's rise above the unpinched state (the energy barrier). The energy is the discrete internal
     energy ``internal_energy_pNnm`` where the rows have it (ALE: Helfrich plus the C0 edge terms, the
     energy whose rise is the collar's work at fixed area; the Helfrich part alone misses it by several per
-    cent on the quick mesh), else ``bending_energy_pNnm``; ``energy_key`` says which. The round path's value
+    cent on the quick mesh), continued across remeshes where the rows have that (``CONTINUED_ENERGY``), else
+    ``bending_energy_pNnm``; ``energy_key`` says which. The round path's value
     is its own state at the same collar radius where there is one (within 1e-6 nm; both paths take the same
     radius steps until one of them fails a step), else the linear interpolation between its two neighbours
     in radius (``interpolated`` true)."""
@@ -631,7 +646,8 @@ def plot(run_dir: Path, cfg, figures: bool = True) -> dict:
 
 
 #: axis labels of the 3D energy columns (energy_key; the axisymmetric curve beside it is its Helfrich energy)
-ENERGY_LABELS = {INTERNAL_ENERGY: "energy (pN·nm; 3D: Helfrich + C0 edge terms)",
+ENERGY_LABELS = {CONTINUED_ENERGY: "energy (pN·nm; 3D: Helfrich + C0 edge terms)",
+                 INTERNAL_ENERGY: "energy (pN·nm; 3D: Helfrich + C0 edge terms)",
                  "bending_energy_pNnm": "bending energy (pN·nm)"}
 
 

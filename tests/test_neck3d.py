@@ -36,7 +36,7 @@ def test_stable_path_is_compared_with_the_round_one_past_its_first_unstable_stat
     """compare_paths: only the stable path's radii at or below the round path's first unstable state are
     compared; at a radius both paths have, the round state's own values; between two of its radii, the
     linear interpolation; the energy rise is measured from each path's unpinched state, in the internal
-    energy where the rows have it."""
+    energy where the rows have it, continued across remeshes where they have that."""
     from studies.neck3d import compare_paths
 
     def row(radius, load, energy, stable=1):
@@ -61,6 +61,14 @@ def test_stable_path_is_compared_with_the_round_one_past_its_first_unstable_stat
     at = compare_paths(round_rows, stable_rows)[0]
     assert at["energy_key"] == "internal_energy_pNnm" and at["round_internal_energy_pNnm"] == 2600.0
     assert at["energy_rise_ratio"] == pytest.approx(500.0 / 600.0, rel=1e-12)
+    # a remesh of the stable path at 19.5 nm that raised the discrete energy by 40: its continued energy
+    # (the jump taken out) is compared
+    for rows, jumps in ((round_rows, (0, 0, 0, 0)), (stable_rows, (0, 0, 40.0, 40.0))):
+        for r, jump in zip(rows, jumps):
+            r["internal_energy_continued_pNnm"] = r["internal_energy_pNnm"] - jump
+    at = compare_paths(round_rows, stable_rows)[0]
+    assert at["energy_key"] == "internal_energy_continued_pNnm"
+    assert at["energy_rise_ratio"] == pytest.approx(460.0 / 600.0, rel=1e-12)
 
 
 def test_axisym_twin_solves_at_the_radius_asked():
