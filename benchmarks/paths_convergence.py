@@ -6,7 +6,8 @@ Reads finished ``neck3d`` runs with ``control.follow = "both"`` (``series_3d.csv
 * the first critical point (``summary.json`` ``critical_points``): collar radius, line load;
 * at each collar radius asked: the line load of both paths and their ratio, and the ratio of their
   energy rise above the unpinched state (the energy barrier): the discrete internal energy (Helfrich plus
-  the C0 edge terms, whose rise at fixed area is the collar's work) where the runs recorded it, else the
+  the C0 edge terms, whose rise at fixed area is the collar's work; continued across remeshes,
+  ``internal_energy_continued_pNnm``, where the runs recorded that) where the runs recorded it, else the
   Helfrich part alone (``bending_energy_pNnm``, which misses that work by several per cent on the quick
   mesh; the table's header says which);
 
@@ -36,7 +37,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from studies.neck3d import INTERNAL_ENERGY as INTERNAL, energy_key  # noqa: E402
+from studies.neck3d import CONTINUED_ENERGY as CONTINUED, INTERNAL_ENERGY as INTERNAL, energy_key  # noqa: E402
 
 LOAD, ENERGY, RADIUS = "line_load_pN_per_nm", "bending_energy_pNnm", "collar_radius_nm"
 
@@ -119,7 +120,9 @@ def main(argv=None) -> int:
     for size, fig in meshes:
         print(f"| {size:g} | {fig['dofs']} | {fig['critical_radius']:.4f} | {fig['critical_load']:.4f} |")
     energies = {fig["energy"] for _, fig in meshes}
-    label = "internal energy" if energies == {INTERNAL} else "Helfrich energy" if energies == {ENERGY} else "energy (mixed!)"
+    labels = {CONTINUED: "internal energy (continued across remeshes)", INTERNAL: "internal energy",
+              ENERGY: "Helfrich energy"}
+    label = labels[energies.pop()] if len(energies) == 1 else "energy (mixed!)"
     print("\n| collar radius (nm) | far mesh (nm) | line load, stable path (pN/nm) | round path | ratio | "
           f"{label} rise, stable path (pN·nm) | round path | ratio |\n|---|---|---|---|---|---|---|---|")
     for r in radii:
