@@ -485,8 +485,9 @@ def test_buckling_quick_study_finds_the_bifurcation_and_follows_both_paths(run_c
     point on flattened (n = 2 amplitude above 0.04), needing less collar load than the round path at the same
     collar radius (against the 3D round path: measured 0.884 at 18.75 nm, 0.820 at 18.5, 0.765 at 18.25,
     0.711 at 18.0; against the axisymmetric one 0.918, 0.849, 0.791, 0.734) and with a lower rise of the
-    internal energy (measured 0.937 of the round path's at 18.75 nm, 0.939 at 18.5, 0.896 at 18.25, 0.882
-    at 18.0)."""
+    internal energy continued across the stable path's remeshes (0.937 of the round path's at 18.75 nm,
+    0.891 at 18.5, 0.858 at 18.25, 0.825 at 18.05: the jumps estimated from the work balance of a run made
+    before the column existed, benchmarks/ale3d.md; uncorrected 0.937, 0.939, 0.896, 0.882)."""
     import csv
     import json
 
@@ -530,10 +531,18 @@ def test_buckling_quick_study_finds_the_bifurcation_and_follows_both_paths(run_c
         # against the axisymmetric round path: measured 0.918 at 18.75 nm, 0.849 at 18.5, 0.791 at 18.25, 0.734 at 18.0
         ratio = float(r["line_load_pN_per_nm"]) / float(r["axisym_line_load_pN_per_nm"])
         assert ratio < (0.95 if float(r["collar_radius_nm"]) > 18.6 else 0.9)
+    # the continued energy is Π_int less the jumps of the remeshes before each state (measured +26 to +29
+    # pN·nm each, from the work balance)
+    jumps = [r["internal_energy_jump_pNnm"] for r in summary["remeshes"]]
+    assert jumps and all(0.0 < j < 60.0 for j in jumps)
+    for r in rows:
+        shift = sum(jumps[:int(r["mesh_index"])])
+        assert float(r["internal_energy_continued_pNnm"]) == pytest.approx(float(r["internal_energy_pNnm"]) - shift,
+                                                                          abs=1e-9)
     compared = summary["stable_vs_round"]
     assert [e["collar_radius_nm"] for e in compared] == [float(r["collar_radius_nm"]) for r in buckled]
     for e in compared[1:]:
-        assert e["energy_key"] == "internal_energy_pNnm"
+        assert e["energy_key"] == "internal_energy_continued_pNnm"
         assert e["line_load_pN_per_nm_ratio"] < (0.92 if e["collar_radius_nm"] > 18.6 else 0.85)
         if e["collar_radius_nm"] < 18.6:
             assert e["energy_rise_ratio"] < 0.97
