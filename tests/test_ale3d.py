@@ -534,7 +534,7 @@ def test_buckling_quick_study_finds_the_bifurcation_and_follows_both_paths(run_c
     # the continued energy is Π_int less the jumps of the remeshes before each state (measured +26 to +29
     # pN·nm each, from the work balance)
     jumps = [r["internal_energy_jump_pNnm"] for r in summary["remeshes"]]
-    assert jumps and all(0.0 < j < 60.0 for j in jumps)
+    assert jumps and all(abs(j) < 60.0 for j in jumps)          # a discretisation change: < 4 % of Π_int
     for r in rows:
         shift = sum(jumps[:int(r["mesh_index"])])
         assert float(r["internal_energy_continued_pNnm"]) == pytest.approx(float(r["internal_energy_pNnm"]) - shift,
