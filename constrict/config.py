@@ -744,7 +744,7 @@ class Neck3dFemSection:
     jacobian_blocks: int = param(1, type=int, ge=1, le=9,
                                  doc='"ale": the Jacobian and the stability Hessian compiled whole (1) or in 3 (per '
                                      'trial component) or 9 (per test × trial component pair) blocks: the same matrix, '
-                                     'a cold compile about 5× shorter with 9, each assembly about 2.5× longer '
+                                     'with 9 a cold compile about 4× shorter and a warm run about 1.4× longer '
                                      '(solvers/split_forms.py, benchmarks/jit.md)')
     quadrature_degree: int = param(6, type=int, ge=2, le=12,
                                    doc="quadrature degree of every form but the collar band's terms")
