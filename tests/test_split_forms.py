@@ -53,12 +53,15 @@ def _assembled(split, bcs):
 
 
 def _lifted(split, bcs, x0):
-    b = compat.petsc_vec(fem.Function(x0.function_space)).duplicate()      # ghosted, as the solver's
+    """Ones lifted by the Dirichlet values (a copy: the field whose ghosted vector it was goes out of scope;
+    dolfinx 0.9 destroys that vector with it)."""
+    field = fem.Function(x0.function_space)
+    b = compat.petsc_vec(field)
     with b.localForm() as local:
         local.set(1.0)
     split.apply_lifting(b, bcs, compat.petsc_vec(x0), -1.0)
     b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
-    return b
+    return b.copy()
 
 
 def _relative(a, b) -> float:
