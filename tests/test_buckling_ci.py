@@ -4,9 +4,8 @@
 fixed-area tube of neck3d_buckling_quick on its 8-fold symmetric mesh at twice the element size (8 nm,
 2 nm at the collar; 8,688 dofs), the round path squeezed from 20 to 19 nm with a stability check per
 step. It runs in the default suite because its Jacobian and stability Hessian are compiled in nine
-component blocks (fem.jacobian_blocks = 9, solvers/split_forms.py): measured cold, about 4.5 minutes
-of compiling on this machine (the whole forms: the Jacobian alone 733 s, benchmarks/jit.md); warm,
-about 2 minutes of run.
+component blocks (fem.jacobian_blocks = 9, solvers/split_forms.py): measured cold, 249 s of compiling
+on this machine (955 s with the whole forms, benchmarks/jit.md); warm, about 2 minutes of run.
 
 Measured (Debian 12): stable at 19.75, 19.5 and 19.25 nm, unstable at 19.003 nm with two negative
 pivots beyond the constraints (the cos 2φ, sin 2φ pair); the critical point by four bisections and the
