@@ -163,8 +163,8 @@ def stability_columns(model, known=None) -> dict:
 
 #: the record's quantities interpolated to a critical point (solvers/critical.py)
 CRITICAL_KEYS = ("collar_radius_nm", "pinch_radius_nm", "constriction_nm", "line_load_pN_per_nm", "pressure_pN_per_nm2",
-                 "tension_pN_per_nm", "bending_energy_pNnm", "internal_energy_pNnm", "axial_force_pN",
-                 "ring_half_min_width_nm", "mode2_amplitude")
+                 "tension_pN_per_nm", "bending_energy_pNnm", "internal_energy_pNnm", "internal_energy_continued_pNnm",
+                 "axial_force_pN", "ring_half_min_width_nm", "mode2_amplitude")
 
 
 #: the series column of the energy to compare between paths, where the model records it (ALE: Helfrich plus
@@ -328,8 +328,15 @@ def _trace_path(cfg, run, model, first_iterations: int, r0: float, follow: str, 
             writer = SurfaceSeries(fields, name, cfg.output.format, reference)
     series = run.series(key)
 
-    def record(step: int, load: float, iterations: int, step_size: float) -> dict:
+    def measured() -> dict:
+        """The model's record, with the internal energy continued across the path's remeshes so far."""
         rec = model.record(NECK_WINDOW)
+        if INTERNAL_ENERGY in rec:
+            rec[CONTINUED_ENERGY] = rec[INTERNAL_ENERGY] - energy_shift[0]
+        return rec
+
+    def record(step: int, load: float, iterations: int, step_size: float) -> dict:
+        rec = measured()
         rec.update(mesh_index=len(path.remeshes) if path is not None else 0, dofs=model.num_dofs)
         axi = twin.line_load(rec["collar_radius_nm"])
         rec.update(step=step, newton_iterations=iterations, relax_iterations=model.relax_iterations,
@@ -339,8 +346,6 @@ def _trace_path(cfg, run, model, first_iterations: int, r0: float, follow: str, 
                    if step > 0 and axi and math.isfinite(axi) else math.nan)   # no relative error of a zero load
         if k.stability:
             rec.update(stability_columns(model, checked.pop(step, None)))
-        if INTERNAL_ENERGY in rec:
-            rec[CONTINUED_ENERGY] = rec[INTERNAL_ENERGY] - energy_shift[0]
         saddle = exits[-1] if exits and exits[-1]["step"] == step else None
         rec.update(left_saddle=int(bool(saddle and saddle["converged"])),
                    saddle_flow_steps=saddle["flow_steps"] if saddle else 0)
@@ -358,7 +363,7 @@ def _trace_path(cfg, run, model, first_iterations: int, r0: float, follow: str, 
 
         inertia = model.stability()
         mode, shape = model.lowest_mode(max_it=40)
-        rec = model.record(NECK_WINDOW)
+        rec = measured()
         return Probe(inertia.stable, mode.value, {key: rec[key] for key in CRITICAL_KEYS if key in rec},
                      {"n": shape["mode_number"], "normal_fraction": shape["normal_fraction"], "excess": inertia.excess},
                      known=(inertia, mode, shape))
@@ -646,7 +651,7 @@ def plot(run_dir: Path, cfg, figures: bool = True) -> dict:
 
 
 #: axis labels of the 3D energy columns (energy_key; the axisymmetric curve beside it is its Helfrich energy)
-ENERGY_LABELS = {CONTINUED_ENERGY: "energy (pN·nm; 3D: Helfrich + C0 edge terms)",
+ENERGY_LABELS = {CONTINUED_ENERGY: "energy (pN·nm; 3D: Helfrich + C0 edge terms, continued across remeshes)",
                  INTERNAL_ENERGY: "energy (pN·nm; 3D: Helfrich + C0 edge terms)",
                  "bending_energy_pNnm": "bending energy (pN·nm)"}
 
