@@ -432,6 +432,9 @@ class NeckGeometrySection:
     base_height: float = param(80.0, type=float, units="nm", gt=0.0, le=LENGTH_MAX, doc="base: height of the tube end")
     outer_radius: float = param(60.0, type=float, units="nm", gt=0.0, le=LENGTH_MAX,
                                 doc="base and tubule: radius of the flat edge")
+    base_tube_end: str = param("free", type=str, choices=("free", "fixed"),
+                               doc='base: the tube end\'s radius "free" (no radial force: the study\'s axisymmetric '
+                                   'base) or "fixed" at the unpinched shape\'s (the study\'s 3D base)')
     tubule_height: float = param(100.0, type=float, units="nm", gt=0.0, le=LENGTH_MAX, doc="whole tubule: height of the tip")
     tubule_height_mode: str = param("fixed", type=str, choices=("fixed", "free"),
                                     doc='whole tubule: tip height "fixed" (force unknown) or "free" (force kept)')
@@ -575,7 +578,7 @@ class NeckConstrictionConfig:
 # ---------------------------------------------------------------------------
 # The 3D neck-constriction schema
 # ---------------------------------------------------------------------------
-NECK3D_CASES = ("tube",)
+NECK3D_CASES = ("tube", "base")
 
 
 @dataclass(frozen=True)
@@ -586,17 +589,24 @@ class Neck3dStudySection:
                       doc="study kind; selects the schema and the driver module")
     title: str = param("3D neck constriction by a collar", type=str, doc="free text, shown by `constrict list`")
     case: str = param("tube", type=str, choices=NECK3D_CASES,
-                      doc='the 3D case: "tube" (clamped cylinder, area fixed; cap, base and tubule are not built yet)')
+                      doc='the 3D case: "tube" (clamped cylinder, area fixed) or "base" (the tube–flat junction, '
+                          'its unpinched shape the axisymmetric one; "ale" only; cap and tubule are not built yet)')
     compare_axisym: bool = param(True, type=bool,
                                  doc="also trace the axisymmetric curve of the same problem (series_axisym.csv)")
 
 
 @dataclass(frozen=True)
 class Neck3dGeometrySection:
-    """The reference tube: a cylinder between two clamped ends (u = 0, normal held radial)."""
+    """The reference surface. Tube: a cylinder between two clamped ends (u = 0, normal held radial). Base:
+    the axisymmetric model's unpinched base (flat edge at r = outer_radius, z = 0; tube end at z = base_height)
+    revolved, both edges clamped (the study's 3D base: the tube end's radius held too)."""
 
-    radius: float = param(20.0, type=float, units="nm", gt=0.0, le=LENGTH_MAX, doc="tube radius R")
-    tube_length: float = param(100.0, type=float, units="nm", gt=0.0, le=LENGTH_MAX, doc="tube length L")
+    radius: float = param(20.0, type=float, units="nm", gt=0.0, le=LENGTH_MAX, doc="tube radius R (tube)")
+    tube_length: float = param(100.0, type=float, units="nm", gt=0.0, le=LENGTH_MAX, doc="tube length L (tube)")
+    base_height: float = param(80.0, type=float, units="nm", gt=0.0, le=LENGTH_MAX,
+                               doc="base: height of the tube end above the flat edge")
+    outer_radius: float = param(60.0, type=float, units="nm", gt=0.0, le=LENGTH_MAX,
+                                doc="base: radius of the flat edge; > radius")
     tension: str = param("area", type=str, choices=("area", "reservoir"),
                          doc='"area": the total area fixed, the tension an unknown (the study\'s clamped tube; '
                              'the only choice of fem.formulation = "lagrangian"); "reservoir": λ = σ given, the '
@@ -771,10 +781,30 @@ class Neck3dConfig:
 
     def check(self) -> None:
         g, c, k, f = self.geometry, self.collar, self.control, self.fem
-        if not c.position < g.tube_length:
-            raise ConfigError(f"collar.position = {c.position:g} must be < geometry.tube_length = {g.tube_length:g} (nm)")
-        if k.mode == "radius" and not k.radius_min < g.radius:
+        base = self.study.case == "base"
+        top, top_key = (g.base_height, "geometry.base_height") if base else (g.tube_length, "geometry.tube_length")
+        if not c.position < top:
+            raise ConfigError(f"collar.position = {c.position:g} must be < {top_key} = {top:g} (nm)")
+        if k.mode == "radius" and not base and not k.radius_min < g.radius:
             raise ConfigError(f"control.radius_min = {k.radius_min:g} must be < geometry.radius = {g.radius:g} (nm)")
+        if base:
+            if f.formulation != "ale":
+                raise ConfigError('study.case = "base" needs fem.formulation = "ale" (the Lagrangian shell builds the '
+                                  'tube only); set fem.formulation = "ale"')
+            if g.tension != "reservoir":
+                raise ConfigError(f'study.case = "base" needs geometry.tension = "reservoir" (got "{g.tension}": the '
+                                  "base's flat edge holds the tension λ = σ, as the axisymmetric base's); set "
+                                  'geometry.tension = "reservoir"')
+            if not g.outer_radius > g.radius:
+                raise ConfigError(f"geometry.outer_radius = {g.outer_radius:g} must be > geometry.radius = "
+                                  f"{g.radius:g} (nm)")
+            if k.mode == "radius":
+                from studies.neck3d import unpinched_collar_radius    # the axisymmetric base, 0.3 s
+
+                r0 = unpinched_collar_radius(self)
+                if not k.radius_min < r0:
+                    raise ConfigError(f"control.radius_min = {k.radius_min:g} must be < the unpinched base's radius "
+                                      f"at the collar, {r0:.4g} nm (collar.position = {c.position:g} nm)")
         if k.min_step >= k.initial_step:
             raise ConfigError(f"control.min_step = {k.min_step:g} must be < control.initial_step = {k.initial_step:g}")
         if k.max_step < k.initial_step:
@@ -803,8 +833,11 @@ class Neck3dConfig:
                               "follower load, whose tangent is not symmetric); set control.stability = false, or "
                               'fem.formulation = "ale" (its normal band is conservative)')
         # cells ≈ area / (0.43 h²): refuse meshes that would not fit in memory
-        cells = 2 * math.pi * g.radius * g.tube_length / (0.43 * f.mesh_size ** 2) + \
-            2 * math.pi * g.radius * 2 * (f.collar_refine_width + 5.0) / (0.43 * f.collar_mesh_size ** 2)
+        area = (math.pi * (g.outer_radius ** 2 - g.radius ** 2) + 2 * math.pi * g.radius * g.base_height if base
+                else 2 * math.pi * g.radius * g.tube_length)
+        ring = g.outer_radius if base else g.radius
+        cells = area / (0.43 * f.mesh_size ** 2) + \
+            2 * math.pi * ring * 2 * (f.collar_refine_width + 5.0) / (0.43 * f.collar_mesh_size ** 2)
         if cells > 400_000:
             raise ConfigError(f"fem.mesh_size = {f.mesh_size:g}, fem.collar_mesh_size = {f.collar_mesh_size:g}: about "
                               f"{cells:.3g} cells (> 400000, beyond this machine's memory for the direct solver); "

@@ -25,7 +25,7 @@ balance ∇_s λ = −f_t of a fluid gives λ ≡ σ)
 Ω the region inside the tube between its (fixed, flat) end sections.  δV_c =
 ∫ φ(z) n·δx dA, so P V_c is the potential of the collar force −Pφ(z) n per
 *current* area: a band in the current height z, along the normal (the
-axisymmetric collar of measure "height", direction "normal").  It is
+axisymmetric collar of measure "spatial", direction "normal").  It is
 conservative, so the Hessian of Π is symmetric.
 
 The test direction must follow the normal inside each element: the discrete
@@ -477,8 +477,10 @@ class AleShellModel(ShellModel):
         if unknown:
             raise TypeError(f"rebuilt: unknown model options {sorted(unknown)}")
         setup = {**self._setup, **changes}
-        return type(self)(chart, embedding, coordinate, setup.pop("membrane"), setup.pop("fem_options"),
-                          setup.pop("edges"), setup.pop("collar"), **setup)
+        new = type(self)(chart, embedding, coordinate, setup.pop("membrane"), setup.pop("fem_options"),
+                         setup.pop("edges"), setup.pop("collar"), **setup)
+        new.pinch_measure = self.pinch_measure
+        return new
 
     # ------------------------------------------------------------------ parts
     def _build_spaces(self):

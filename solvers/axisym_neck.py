@@ -61,7 +61,9 @@ free; "area": total area fixed (an area component a' = r), λ free.
   λ = 0, so the cap runs with fixed area (the study's choice).
 * tube: clamped ends, r = R, ψ = π/2, z = 0 and z = L.
 * base: flat edge r = R_out, ψ = π, z = 0; tube end at z = L: ψ = π/2, q = 0
-  (radius free); the study's two-phase "half catenoid" base.
+  (radius free); the study's two-phase "half catenoid" base.  With ``tube_end =
+  "fixed"`` the tube end's radius is held instead of q = 0, at the unpinched
+  free-end shape's (the study's 3D base, u_x = u_y = 0 on its top edge).
 * tubule: flat edge r = R_out, ψ = π, z = 0; tip hole r = r_h, ψ = π with
   z = L (height fixed, the pulling force unknown) or e = F/2πκ (height free,
   the force of the unpinched tubule kept: the study's Fig. S2).  With the
@@ -98,9 +100,11 @@ from .continuation import (ContinuationError, CorrectionFailed, CurvePoint,
 logger = logging.getLogger(__name__)
 
 __all__ = ["Collar", "NeckSetup", "NeckState", "NeckSolveError", "unpinched", "solve_load",
-           "solve_radius", "trace_constriction", "NeckCurve", "LimitPoint", "CASES", "area_collar"]
+           "solve_radius", "trace_constriction", "base_end_radius", "MEASURES", "NeckCurve", "LimitPoint", "CASES", "area_collar"]
 
 CASES = ("cap", "tube", "base", "tubule")
+#: the collar band's coordinates (:class:`Collar`)
+MEASURES = ("height", "arclength", "area", "spatial")
 R, Z, PSI, MOM, GAM, ETA, LAM, AREA = range(8)
 NAMES = ("r", "z", "psi", "m", "q", "e", "lam", "a")
 
@@ -134,7 +138,10 @@ class Collar:
     """Collar force band (weakforms.collar.band): width, pinch point, tanh edge width, side, direction.
 
     measure "height" or "arclength": ``height`` and ``edge_width`` in nm, ``position`` the z of
-    the pinch point or its arc length from the first edge (nm).  measure "area" (the study's
+    the pinch point or its arc length from the first edge (nm); the band is in the arc length from
+    the pinch point.  measure "spatial": the band is in the current height z, φ(z − position) (the
+    3D ALE collar, :class:`solvers.ale3d.SpatialCollar`); the same as "height" where the meridian is
+    vertical (a tube), wider in arc length by 1/sin ψ where it slopes (the base).  measure "area" (the study's
     f_pinch): the band is in the area a from the first edge (da = 2π r ds), ``height`` is the band
     area (nm²), ``edge_width`` the tanh width w (nm²; the study's g is w = 2π R0²/g) and
     ``position`` the area of the pinch point from the first edge (nm²).  ``side``: "centred" on
@@ -143,7 +150,7 @@ class Collar:
 
     height: float = 1.0
     position: float = 50.0
-    measure: str = "height"         # "height" | "arclength" | "area"
+    measure: str = "height"         # "height" | "arclength" | "area" | "spatial"
     edge_width: float = 0.25
     direction: str = "radial"       # "radial" | "normal"
     side: str = "centred"           # "centred" | "below" | "above"
@@ -151,8 +158,8 @@ class Collar:
     def __post_init__(self):
         if not self.height > 0 or not self.edge_width > 0:
             raise ValueError("collar height and edge width must be positive")
-        if self.measure not in ("height", "arclength", "area"):
-            raise ValueError(f"collar measure must be 'height', 'arclength' or 'area', got {self.measure!r}")
+        if self.measure not in MEASURES:
+            raise ValueError(f"collar measure must be one of {MEASURES}, got {self.measure!r}")
         if self.direction not in ("radial", "normal"):
             raise ValueError(f"collar direction must be 'radial' or 'normal', got {self.direction!r}")
         if self.side not in collar_band.SIDES:
@@ -192,6 +199,10 @@ class NeckSetup:
     # edge at r = outer_radius); "area" = the study's SI setting: the total area is fixed (the
     # study's domain [0, α_tot]) and, instead, the base's tube-end height / the tubule's edge radius is free
     end: str = "height"
+    # base only: the tube end's radius "free" (l = 0: no radial force there, the study's axisymmetric base)
+    # or "fixed" at the unpinched free-end shape's radius (u_x = u_y = 0 on the top edge: the study's 3D base);
+    # the unpinched shape is the same, the constricted ones differ
+    tube_end: str = "free"
     total_area: Optional[float] = None          # nm², end = "area"; None: the unpinched end = "height" shape's
     spontaneous_curvature: float = 0.0          # C0 (1/nm), W = (κ/2)(2H − C0)²
     kappa_gauss: float = 0.0                    # κ_G (pN nm): only the constant boundary term (module docstring)
@@ -207,6 +218,10 @@ class NeckSetup:
             raise ValueError("height must be 'fixed' or 'free'")
         if self.end not in ("height", "area"):
             raise ValueError("end must be 'height' or 'area'")
+        if self.tube_end not in ("free", "fixed"):
+            raise ValueError("tube_end must be 'free' or 'fixed'")
+        if self.tube_end == "fixed" and self.case != "base":
+            raise ValueError("tube_end = 'fixed' is for the base (the other cases' ends are given)")
         if self.end == "area" and (self.case not in ("base", "tubule") or self.tension != "reservoir"
                                    or self.height != "fixed"):
             raise ValueError("end = 'area' is for the base and the fixed-height tubule with tension 'reservoir'")
@@ -416,13 +431,18 @@ def _rhs(prob: _Problem):
 
     c0 = prob.c0
     by_area = collar.measure == "area"
+    # bands in a state component (area a, or height z for "spatial"): φ depends on y, not on the segment length
+    by_state = AREA if by_area else (Z if collar.measure == "spatial" else None)
     a_unit = 2.0 * math.pi * ell * ell             # nm² per scaled area unit (a' = r)
 
     def phi_c(d, yk):
-        """φ and dφ/dd (arc-length bands) or dφ/da (area band: a is the component AREA)."""
+        """φ and dφ/dd (arc-length bands), dφ/da (area band: a is the component AREA) or dφ/dz (spatial)."""
         if by_area:
             x = a_unit * yk[AREA] - collar.position
             return collar.profile(x), collar.slope(x) * a_unit
+        if by_state == Z:
+            x = ell * yk[Z] - collar.position
+            return collar.profile(x), collar.slope(x) * ell
         return collar.profile(d * ell), collar.slope(d * ell) * ell
 
     def fun(t, y, p):
@@ -455,8 +475,8 @@ def _rhs(prob: _Problem):
             g1 = _g1(yk, nc, direction)
             g = _g0(yk, nc, c0) + P * phi * g1
             dfdy[sl, sl] = dsdt * (_dg0(yk, nc) + P * phi * _dg1(yk, nc, direction))
-            if by_area:
-                dfdy[sl, k * nc + AREA] += dsdt * P * slope * g1
+            if by_state is not None:
+                dfdy[sl, k * nc + by_state] += dsdt * P * slope * g1
                 dfdp[sl, k] = dphi * g
             else:
                 dfdp[sl, k] = dphi * g + dsdt * P * slope * dd_dS * g1
@@ -499,6 +519,11 @@ def _end_area(setup: NeckSetup) -> float:
     return unpinched(replace(setup, end="height", total_area=None)).area / (2.0 * math.pi * ell ** 2)
 
 
+def base_end_radius(setup: NeckSetup) -> float:
+    """The base's tube-end radius (nm) held by ``tube_end = "fixed"``: the unpinched free-end shape's."""
+    return float(unpinched(replace(setup, tube_end="free")).r[-1])
+
+
 def _tube_ends(setup: NeckSetup):
     if setup.ends is not None:
         return setup.ends
@@ -512,6 +537,7 @@ def _bc(prob: _Problem):
     free_height_force = None
     c0 = prob.c0
     end_area = _end_area(s) if s.end == "area" else None
+    end_radius = base_end_radius(s) if s.case == "base" and s.tube_end == "fixed" else None
     if s.case == "tubule" and s.height == "free":
         ref = unpinched(replace(s, height="fixed"))
         free_height_force = ref.axial_force * ell / (2.0 * math.pi * s.kappa)
@@ -529,7 +555,7 @@ def _bc(prob: _Problem):
                     b1[R] - r1 / ell, b1[PSI] - p1, b1[Z] - z1 / ell]
         elif s.case == "base":
             res += [a0[R] - s.outer_radius / ell, a0[PSI] - math.pi, a0[Z],
-                    b1[PSI] - 0.5 * math.pi, b1[GAM],
+                    b1[PSI] - 0.5 * math.pi, b1[GAM] if end_radius is None else b1[R] - end_radius / ell,
                     b1[AREA] - end_area if end_area is not None else b1[Z] - s.length / ell]
         else:  # tubule
             res += [a0[R] - s.outer_radius / ell if end_area is None else b1[AREA] - end_area,
@@ -547,7 +573,7 @@ def _bc(prob: _Problem):
         if nseg == 2:
             res += list(ya[nc:2 * nc] - ya[:nc])       # continuity at the collar centre (t = 0)
             c = s.collar
-            if c.measure == "height":
+            if c.measure in ("height", "spatial"):
                 res.append(ya[Z] - c.position / ell)
             elif c.measure == "area":
                 res.append(ya[AREA] - c.position / (2.0 * math.pi * ell ** 2))
@@ -662,7 +688,7 @@ def _profile_guess(prob: _Problem, s: np.ndarray, Y: np.ndarray) -> _Sol:
         c = setup.collar
         if c.measure == "area":
             s_c = float(np.interp(c.position / (2.0 * math.pi * prob.ell ** 2), Y[AREA], s))
-        elif c.measure == "height":
+        elif c.measure in ("height", "spatial"):
             k = int(np.nonzero(Y[Z] >= c.position / prob.ell)[0][0])
             s_c = float(np.interp(c.position / prob.ell, Y[Z][max(k - 1, 0):k + 1], s[max(k - 1, 0):k + 1])) \
                 if k > 0 else 0.0
@@ -834,6 +860,8 @@ def _state(prob: _Problem, sol: _Sol, reference: Optional["NeckState"] = None) -
     def density(yk, d):
         if collar.measure == "area":
             return collar.profile(a_unit * yk[AREA] - collar.position)
+        if collar.measure == "spatial":
+            return collar.profile(ell * yk[Z] - collar.position)
         return collar.profile(d * ell)
 
     offset = 0.0
@@ -898,6 +926,8 @@ def _unpinched_cached(setup: NeckSetup, tol: float) -> NeckState:
     if setup.case == "tubule" and setup.height == "free":
         fixed = _unpinched_cached(replace(setup, height="fixed"), tol)
         guess = fixed.sol
+    elif setup.case == "base" and setup.tube_end == "fixed":     # the free end's shape solves it
+        guess = _unpinched_cached(replace(setup, tube_end="free"), tol).sol
     else:
         guess = _reference_guess(prob)
     try:

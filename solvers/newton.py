@@ -188,17 +188,28 @@ class NewtonSolver:
         after a failure."""
         self.snes.getKSP().reset()
 
-    def solve(self) -> NewtonResult:
-        """Solve from the current value of ``w``; ``w`` holds the last iterate afterwards."""
+    def solve(self, line_search: str | None = None) -> NewtonResult:
+        """Solve from the current value of ``w``; ``w`` holds the last iterate afterwards.
+
+        ``line_search``: a PETSc line search ("bt": backtracking) for this solve instead of the full steps
+        of :func:`default_options` (for a first solve far from the discrete equilibrium)."""
         compat.petsc_vec(self.w).copy(self._x)
-        with self.project_defaults():
-            try:
-                self.snes.solve(None, self._x)
-            except PETSc.Error as exc:           # e.g. MUMPS: a singular or failed factorization
-                self._sync(self._x)
-                self.reset_linear_solver()
-                return NewtonResult(False, self.snes.getIterationNumber(), -3, math.nan,
-                                    failure=f"Newton: linear solve failed (PETSc error {exc.ierr})")
+        options = self.defaults if line_search is None else {**self.defaults, "snes_linesearch_type": line_search}
+        try:
+            with projected_options(self.prefix, options):
+                if line_search is not None:
+                    self.snes.setFromOptions()
+                try:
+                    self.snes.solve(None, self._x)
+                except PETSc.Error as exc:           # e.g. MUMPS: a singular or failed factorization
+                    self._sync(self._x)
+                    self.reset_linear_solver()
+                    return NewtonResult(False, self.snes.getIterationNumber(), -3, math.nan,
+                                        failure=f"Newton: linear solve failed (PETSc error {exc.ierr})")
+        finally:
+            if line_search is not None:          # back to the defaults' line search
+                with self.project_defaults():
+                    self.snes.setFromOptions()
         self._sync(self._x)
         reason = self.snes.getConvergedReason()
         result = NewtonResult(reason > 0, self.snes.getIterationNumber(), reason,

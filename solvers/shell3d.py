@@ -163,6 +163,12 @@ def element_sizes(mesh, ref):
     return h_cell, 0.5 * (h_cell("+") + h_cell("-"))
 
 
+def _mpi_sum():
+    from mpi4py import MPI
+
+    return MPI.SUM
+
+
 def cell_qualities(positions: np.ndarray, V_u) -> np.ndarray:
     """q = 4√3 A / (a² + b² + c²) of the straight triangle through each owned cell's three vertices at
     ``positions`` (local P2 nodes × 3 of ``V_u``): 1 equilateral, → 0 degenerate."""
@@ -240,6 +246,9 @@ class ShellModel:
         self.chart = chart
         self.mesh = mesh = chart.mesh
         self.edges = dict(edges)
+        #: how :meth:`record` measures the pinch radius: "window" (:meth:`pinch_radius`) or "parallels"
+        #: (:meth:`neck_radius`, the axisymmetric model's local minimum)
+        self.pinch_measure = "window"
         self.relax_passes = int(fem_options.relax_passes)
         self.relax_rtol = float(fem_options.relax_rtol)
         self.shear_curvature_factor = fem.Constant(mesh, PETSc.ScalarType(fem_options.shear_curvature_factor))
@@ -475,6 +484,37 @@ class ShellModel:
         local = float(np.min(np.hypot(x[near, 0], x[near, 1]))) if np.any(near) else math.inf
         return self.comm.allreduce(local, op=MPI.MIN)
 
+    def neck_radius(self, window: float, samples: int = 801, angles: int = 48) -> float:
+        """The pinch radius as the axisymmetric model measures it (:func:`solvers.axisym_neck._neck_radius`):
+        on the chart's parallels ρ = const (closed curves around the axis on the current surface, sampled at
+        ``samples`` radii and ``angles`` angles, the collar ring's parallel among them), the least distance
+        from the axis r_min(ρ); the pinch radius is the local minimum of r_min nearest the collar ring
+        among the parallels whose mean height is within ``window`` (nm) of the ring's, else r_min at the
+        ring (a flaring surface with no neck: the base before it is squeezed). Collective.
+
+        Why not :meth:`pinch_radius` (the least distance of all nodes within the window): on the base the
+        window reaches the narrower tube above the collar, which it would report as the neck."""
+        from geometry.transfer import ChartField
+
+        field = ChartField(self.V_u, self.positions().ravel(), self.comm)
+        ring_xy = self.V_u.tabulate_dof_coordinates()[self._ring_nodes, :2]
+        rho_ring = self.comm.allreduce(float(np.sum(np.hypot(ring_xy[:, 0], ring_xy[:, 1]))),
+                                       op=_mpi_sum()) / self._ring_count
+        t = np.linspace(math.log(self.chart.inner_radius), math.log(self.chart.outer_radius), samples)
+        t = np.unique(np.append(t, math.log(rho_ring)))
+        ring = int(np.argmin(np.abs(t - math.log(rho_ring))))
+        phi = 2.0 * math.pi * np.arange(angles) / angles
+        rho = np.exp(t)
+        x = field(np.stack([np.outer(rho, np.cos(phi)), np.outer(rho, np.sin(phi))], axis=2).reshape(-1, 2))
+        x = x.reshape(len(t), angles, 3)
+        r_min = np.hypot(x[..., 0], x[..., 1]).min(axis=1)
+        z = x[..., 2].mean(axis=1)
+        inner = np.nonzero((r_min[1:-1] <= r_min[:-2]) & (r_min[1:-1] <= r_min[2:]))[0] + 1
+        inner = inner[np.abs(z[inner] - z[ring]) <= window]
+        if inner.size == 0:
+            return float(r_min[ring])
+        return float(r_min[inner[np.argmin(np.abs(inner - ring))]])
+
     def axial_force(self) -> float:
         """Axial force on the INNER edge (pN): Σ ∂Π/∂u_z over its z-dofs (all processes)."""
         from mpi4py import MPI
@@ -496,7 +536,8 @@ class ShellModel:
             "pressure_pN_per_nm2": float(self.collar.pressure.value),
             "line_load_pN_per_nm": self.collar.line_load,
             "collar_radius_nm": self.ring_radius(),
-            "pinch_radius_nm": self.pinch_radius(window),
+            "pinch_radius_nm": (self.neck_radius(window) if self.pinch_measure == "parallels"
+                                else self.pinch_radius(window)),
             "bending_energy_pNnm": assemble_scalar(self.scalar_forms["bending"]),
             "axial_force_pN": self.axial_force(),
             "area_error": (area - self.reference_area) / self.reference_area,
@@ -558,10 +599,10 @@ class ShellModel:
         the collar pressure with the collar radius under radius control; none under pressure control."""
         return [self._radius_border] if self.control == "radius" else []
 
-    def _solve_once(self) -> NewtonResult:
+    def _solve_once(self, line_search: str | None = None) -> NewtonResult:
         borders = self.borders()
         if not borders:
-            return self.newton.solve()
+            return self.newton.solve(line_search)
         key = tuple(b.name for b in borders)
         if key not in self._bordered:
             self._bordered[key] = BorderedNewton(self.newton, borders, self.fixed_dofs)
@@ -571,12 +612,12 @@ class ShellModel:
         """The quantity the control does not fix: the pressure (radius control) or the collar radius."""
         return float(self.collar.pressure.value) if self.control == "radius" else self.ring_radius()
 
-    def solve_at(self, load: float) -> NewtonResult:
+    def solve_at(self, load: float, line_search: str | None = None) -> NewtonResult:
         """The equilibrium at ``load`` (:meth:`equilibrate`)."""
         self.set_load(load)
-        return self.equilibrate()
+        return self.equilibrate(line_search)
 
-    def equilibrate(self) -> NewtonResult:
+    def equilibrate(self, line_search: str | None = None) -> NewtonResult:
         """Newton at the current load, then ``relax_passes`` shear relaxation passes; a failed pass fails the step.
 
         Each pass moves the shear reference to the converged state and solves
@@ -588,11 +629,14 @@ class ShellModel:
         pressure control) then changes by a small amount per pass, recorded as
         ``relax_change`` (relative) for the step: an error indicator of the
         stabilisation. Passes stop early once that change is below ``relax_rtol``.
+
+        ``line_search``: of the first solve without borders (:meth:`solvers.newton.NewtonSolver.solve`; a
+        bordered solve always backtracks).
         """
         self.relax_iterations = 0
         self.relax_change = 0.0
         self.accept()            # the shear of this step is measured from the last converged state
-        result = self._solve_once()
+        result = self._solve_once(line_search)
         if not result.converged:
             return result
         previous = self._response()

@@ -41,7 +41,8 @@ from pathlib import Path
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["run", "plot", "movie", "build_model", "axisym_setup"]
+__all__ = ["run", "plot", "movie", "build_model", "axisym_setup", "reference_profile",
+           "unpinched_collar_radius"]
 
 SERIES_NAME = "neck3d"
 NECK_WINDOW = 10.0     # nm of reference arc length around the collar where the pinch radius is sought
@@ -64,40 +65,77 @@ def _size_of_distance(cfg):
     return size
 
 
-def _size_function(cfg):
-    """3D element size h(s) (nm) at reference arc length s (:func:`_size_of_distance` from the collar)."""
+def _size_function(cfg, collar_arclength: float):
+    """3D element size h(s) (nm) at reference arc length s (:func:`_size_of_distance` from the collar at
+    ``collar_arclength``)."""
     import numpy as np
 
-    size, position = _size_of_distance(cfg), cfg.collar.position
-    return lambda s: size(np.asarray(s, float) - position)
+    size = _size_of_distance(cfg)
+    return lambda s: size(np.asarray(s, float) - collar_arclength)
+
+
+def reference_profile(cfg):
+    """The unpinched reference meridian (:class:`geometry.surfaces.RevolvedProfile`, s = 0 at the first,
+    bottom edge). Tube: the cylinder. Base: the axisymmetric model's unpinched base
+    (:func:`solvers.axisym_neck.unpinched` of :func:`axisym_setup`), so the 3D run starts at the discrete
+    image of an exact equilibrium."""
+    from geometry import surfaces
+
+    g = cfg.geometry
+    if cfg.study.case == "tube":
+        return surfaces.RevolvedProfile.cylinder(g.radius, g.tube_length)
+    from solvers.axisym_neck import unpinched
+
+    state = unpinched(axisym_setup(cfg))
+    return surfaces.RevolvedProfile(state.s, state.r, state.z)
+
+
+def unpinched_collar_radius(cfg) -> float:
+    """The reference surface's radius (nm) at the collar's height (ALE) or arc length (Lagrangian)."""
+    profile = reference_profile(cfg)
+    ale = cfg.fem.formulation == "ale"
+    return float(profile.radius(profile.arclength_at_height(cfg.collar.position) if ale else cfg.collar.position))
 
 
 def build_model(cfg, comm=None):
-    """The 3D shell of the config's case (the tube), at its unpinched reference (not yet solved)."""
-    from geometry import charts, surfaces
+    """The 3D shell of the config's case (:func:`reference_profile`), at its unpinched reference (not yet
+    solved). Both edges clamped (u = 0, the normal held); the collar ring at the collar's reference arc
+    length ("lagrangian") or height ("ale")."""
+    from geometry import charts
     from solvers import shell3d
 
     g, c = cfg.geometry, cfg.collar
-    profile = surfaces.RevolvedProfile.cylinder(g.radius, g.tube_length)
+    ale = cfg.fem.formulation == "ale"
+    profile = reference_profile(cfg)
+    s_collar = float(profile.arclength_at_height(c.position)) if ale and cfg.study.case != "tube" else c.position
     kwargs = {} if comm is None else {"comm": comm}
-    chart = charts.ring_annulus_chart(1.0, profile.outer_chart_radius, profile.chart_size(_size_function(cfg)),
-                                      rings=[float(profile.chart_radius(c.position))],
+    chart = charts.ring_annulus_chart(1.0, profile.outer_chart_radius,
+                                      profile.chart_size(_size_function(cfg, s_collar)),
+                                      rings=[float(profile.chart_radius(s_collar))],
                                       rotation=math.radians(cfg.fem.mesh_rotation),
                                       symmetry=cfg.fem.mesh_symmetry, **kwargs)
     edges = {charts.INNER: shell3d.EdgeCondition(), charts.OUTER: shell3d.EdgeCondition()}
     collar = dict(position=c.position, width=c.height, edge_width=c.edge_width, direction=c.direction,
                   nominal_height=c.height)
-    if cfg.fem.formulation == "ale":
+    if ale:
         from solvers import ale3d
 
-        return ale3d.AleShellModel(chart, profile.embedding(), profile.coordinate(), cfg.membrane, cfg.fem, edges,
-                                   collar, comm=comm, mesh_stiffness=cfg.fem.mesh_stiffness,
-                                   tangential_stiffness=cfg.fem.tangential_stiffness,
-                                   midedge_stiffness=cfg.fem.midedge_stiffness,
-                                   ring_stiffness=cfg.fem.ring_stiffness,
-                                   stability_tangent=cfg.fem.ale_stability,
-                                   slaved_midedges=cfg.fem.slaved_midedges, mesh_equation=cfg.fem.mesh_equation,
-                                   mesh_length=g.radius, tension=g.tension)
+        def height(x):      # the ALE collar's coordinate: the reference height (solvers/remesh.py likewise)
+            import numpy as np
+
+            return profile.height(profile.arclength(np.hypot(x[0], x[1])))
+
+        model = ale3d.AleShellModel(chart, profile.embedding(), height, cfg.membrane, cfg.fem, edges,
+                                    collar, comm=comm, mesh_stiffness=cfg.fem.mesh_stiffness,
+                                    tangential_stiffness=cfg.fem.tangential_stiffness,
+                                    midedge_stiffness=cfg.fem.midedge_stiffness,
+                                    ring_stiffness=cfg.fem.ring_stiffness,
+                                    stability_tangent=cfg.fem.ale_stability,
+                                    slaved_midedges=cfg.fem.slaved_midedges, mesh_equation=cfg.fem.mesh_equation,
+                                    mesh_length=g.radius, tension=g.tension)
+        if cfg.study.case != "tube":        # a flaring surface: the neck as the axisymmetric model finds it
+            model.pinch_measure = "parallels"
+        return model
     return shell3d.ShellModel(chart, profile.embedding(), profile.coordinate(), cfg.membrane, cfg.fem,
                               edges, collar, comm=comm)
 
@@ -105,22 +143,24 @@ def build_model(cfg, comm=None):
 def axisym_setup(cfg):
     """The axisymmetric problem identical to the 3D one. Lagrangian: area fixed, the collar band in the
     area coordinate (2πR × the 3D band in reference arc length). ALE: the normal band in the height z, and
-    the tension of ``geometry.tension`` (area fixed, or the reservoir λ = σ)."""
+    the tension of ``geometry.tension`` (area fixed, or the reservoir λ = σ); the base with its tube end's
+    radius held (``tube_end = "fixed"``), as the 3D base's clamped edge holds it."""
     from solvers.axisym_neck import Collar, NeckSetup
 
     g, c, m = cfg.geometry, cfg.collar, cfg.membrane
+    common = dict(kappa=m.kappa, sigma=m.sigma, radius=g.radius, spontaneous_curvature=m.spontaneous_curvature,
+                  kappa_gauss=m.kappa_gauss)
     if cfg.fem.formulation == "ale":
-        collar = Collar(height=c.height, position=c.position, measure="height", edge_width=c.edge_width,
+        collar = Collar(height=c.height, position=c.position, measure="spatial", edge_width=c.edge_width,
                         direction="normal", side="centred")
-        return NeckSetup(case="tube", kappa=m.kappa, sigma=m.sigma, radius=g.radius, length=g.tube_length,
-                         tension=g.tension, collar=collar, spontaneous_curvature=m.spontaneous_curvature,
-                         kappa_gauss=m.kappa_gauss)
+        if cfg.study.case == "base":
+            return NeckSetup(case="base", length=g.base_height, outer_radius=g.outer_radius, tension="reservoir",
+                             tube_end="fixed", collar=collar, **common)
+        return NeckSetup(case="tube", length=g.tube_length, tension=g.tension, collar=collar, **common)
     circumference = 2.0 * math.pi * g.radius
     collar = Collar(height=circumference * c.height, position=circumference * c.position, measure="area",
                     edge_width=circumference * c.edge_width, direction=c.direction, side="centred")
-    return NeckSetup(case="tube", kappa=m.kappa, sigma=m.sigma, radius=g.radius, length=g.tube_length,
-                     tension="area", collar=collar, spontaneous_curvature=m.spontaneous_curvature,
-                     kappa_gauss=m.kappa_gauss)
+    return NeckSetup(case="tube", length=g.tube_length, tension="area", collar=collar, **common)
 
 
 def _trace_axisym(cfg, run) -> tuple[list, str, list]:
@@ -251,9 +291,17 @@ def run(cfg, run) -> dict:
     model = build_model(cfg)
     built = time.perf_counter() - start
     run.log.info("3D shell: %d dofs, built in %.1f s (JIT included)", model.num_dofs, built)
+    reference = model.save()
     first = model.solve_at(0.0)
     if not first.converged:
-        raise StudyFailed(f"the unpinched tube did not converge: {first.reason_name}")
+        # the reference is the exact (tube) or axisymmetric (base) equilibrium, not the discrete one: on the
+        # quick base mesh full Newton steps from it diverge (the first moves the neck sideways by 3 nm)
+        run.log.info("unpinched state: full Newton steps did not converge (%s); again with a backtracking "
+                     "line search", first.reason_name)
+        model.restore(reference)
+        first = model.solve_at(0.0, line_search="bt")
+    if not first.converged:
+        raise StudyFailed(f"the unpinched {cfg.study.case} did not converge: {first.reason_name}")
     r0 = model.ring_radius()
     run.log.info("unpinched state: collar radius %.6f nm (reference %.6f nm), |F| = %.2e pN",
                  r0, model.reference_ring_radius, model.residual_norm())

@@ -69,6 +69,7 @@ def setup_for(cfg, case: str):
         position, R0 = c.tube_position, g.radius
     elif case == "base":
         setup = NeckSetup(case="base", length=g.base_height, outer_radius=g.outer_radius, end=end,
+                          tube_end=g.base_tube_end,
                           collar=collar(c.base_position), **common)
         position, R0 = c.base_position, g.radius
     else:

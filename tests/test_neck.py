@@ -99,14 +99,65 @@ def test_load_converges_under_tolerance_halving(setup, radii):
     assert finer.s.size > coarse.s.size
 
 
-@pytest.mark.parametrize("setup, radius", [(TUBE, 12.0), (CAP, 12.0), (BASE, 28.0)],
-                         ids=["tube", "cap", "base"])
+BASE_FIXED = replace(BASE, tube_end="fixed")
+BASE_SPATIAL = replace(BASE, tube_end="fixed", collar=replace(BASE.collar, measure="spatial"))
+
+
+@pytest.mark.parametrize("setup, radius", [(TUBE, 12.0), (CAP, 12.0), (BASE, 28.0), (BASE_FIXED, 28.0),
+                                           (BASE_SPATIAL, 28.0)],
+                         ids=["tube", "cap", "base", "base-fixed-end", "base-spatial-band"])
 def test_force_and_displacement_control_agree(setup, radius):
     target = _walk(setup, np.linspace(unpinched(setup, TOL).collar_radius, radius, 6)[1:])
     near = solve_radius(setup, radius + 0.3, guess=target, tol=TOL)
     found = solve_load(setup, target.line_load, guess=near, tol=TOL)
     assert found.collar_radius == pytest.approx(radius, rel=1e-6)
     assert found.energy == pytest.approx(target.energy, rel=1e-6)
+
+
+def test_base_fixed_tube_end_holds_the_unpinched_radius():
+    """tube_end = "fixed" (the study's 3D base): the same unpinched shape as the free end, whose radius it then
+    holds while the free end's moves out; holding it stiffens the neck (measured +3.3 % at 15 nm)."""
+    from solvers.axisym_neck import base_end_radius
+
+    free, fixed = unpinched(BASE, TOL), unpinched(BASE_FIXED, TOL)
+    assert fixed.bending_energy == pytest.approx(free.bending_energy, rel=1e-7)    # measured 5e-9 at TOL
+    assert fixed.r[-1] == pytest.approx(base_end_radius(BASE_FIXED), rel=1e-12)   # held
+    assert fixed.r[-1] == pytest.approx(free.r[-1], rel=1e-7)                     # free at TOL: 7e-9
+    a = _walk(BASE, [28.0, 24.0, 20.0, 17.0, 15.0])
+    b = _walk(BASE_FIXED, [28.0, 24.0, 20.0, 17.0, 15.0])
+    assert b.r[-1] == pytest.approx(base_end_radius(BASE_FIXED), rel=1e-9)
+    assert a.r[-1] > free.r[-1] + 1.0                   # the free end widens by 2.4 nm
+    assert b.line_load > 1.02 * a.line_load
+
+
+def test_spatial_band_jacobian_and_tube_limit():
+    """The "spatial" band φ(z − z_c) (the 3D ALE collar): the shape equations' analytic Jacobian matches
+    central differences on a squeezed base; on a tube, whose meridian is vertical under the band, it loads
+    the neck as the arc-length band does (−7e-6 relative at 17 nm)."""
+    from solvers import axisym_neck as an
+
+    state = _walk(BASE_SPATIAL, [28.0, 25.0])
+    prob = an._Problem(BASE_SPATIAL, "force", pressure=state.pressure * BASE.length_unit ** 3 / BASE.kappa)
+    fun, jac = an._rhs(prob)
+    t, y, p = state.sol.t, state.sol.y, np.array(state.sol.lengths)
+    dfdy, dfdp = jac(t, y, p)
+    eps = 1e-7
+    for i in range(y.shape[0]):
+        up, down = y.copy(), y.copy()
+        up[i] += eps
+        down[i] -= eps
+        assert np.abs((fun(t, up, p) - fun(t, down, p)) / (2 * eps) - dfdy[:, i]).max() < 1e-7 * np.abs(dfdy).max()
+    for k in range(len(p)):
+        up, down = p.copy(), p.copy()
+        up[k] += eps
+        down[k] -= eps
+        assert np.abs((fun(t, y, up) - fun(t, y, down)) / (2 * eps) - dfdp[:, k]).max() < 1e-7 * np.abs(dfdp).max()
+    spatial = replace(TUBE, collar=replace(TUBE.collar, measure="spatial"))
+    a, b = solve_radius(TUBE, 17.0, tol=TOL), solve_radius(spatial, 17.0, tol=TOL)
+    assert b.line_load == pytest.approx(a.line_load, rel=1e-4)
+    assert b.line_load != a.line_load
+    # on the sloped base the band is wider in arc length: the same radius needs less pressure
+    assert _walk(BASE_SPATIAL, [28.0]).line_load < 0.9 * _walk(BASE_FIXED, [28.0]).line_load
 
 
 def test_energy_grows_with_the_work_of_the_collar():
