@@ -751,6 +751,15 @@ class Neck3dFemSection:
     relax_rtol: float = param(1e-7, type=float, gt=0.0, le=1e-2,
                               doc="fewer passes when the response (pressure or collar radius) changed less than this "
                                   "(relative) in the last one")
+    normal_passes: int = param(0, type=int, ge=0, le=50,
+                               doc='"ale": re-solves per step with the splitting field N̂ moved to the state\'s normal, '
+                                   'until the response changes by less than normal_rtol: the state then does not '
+                                   'depend on the step that led to it (solvers/ale3d.py, "Normal passes"; measured on '
+                                   'the quick base at 20 nm: +2.40 % and +1.14 % from the axisymmetric line load with '
+                                   '2 and 0.5 nm steps without passes, +1.18 % with them); 0: none (the tube configs)')
+    normal_rtol: float = param(1e-5, type=float, gt=0.0, le=1e-2,
+                               doc='"ale": normal_passes stop once the response (pressure or collar radius) changed '
+                                   "less than this (relative) in the last one")
     jacobian_blocks: int = param(1, type=int, ge=1, le=9,
                                  doc='"ale": the Jacobian and the stability Hessian compiled whole (1) or in 3 (per '
                                      'trial component) or 9 (per test × trial component pair) blocks: the same matrix, '

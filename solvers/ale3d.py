@@ -91,6 +91,14 @@ buckle: the study's 40 nm tube does, into the n = 2 pair, at a collar radius of 
 one stays round to 6 nm (benchmarks/ale3d.md, "The study's tube: area fixed"). The stability tangent then
 holds the area's gradient as one more constraint row (:meth:`AleShellModel.constraint_rows`).
 
+Normal passes. The discrete state depends on N̂, the last converged state's normal, hence on the step
+that led to it: tested along a direction that differs from the state's own normal, the P2 residual's
+tangential part (above) enters the shape equation. ``fem.normal_passes`` re-solves each step with N̂ moved
+to the state's normal (:meth:`ShellModel.equilibrate`'s passes, :meth:`accept`) until the response changes
+by less than ``fem.normal_rtol``: the fixed point N̂ = n(state) does not depend on the path. Measured on the
+quick base at a collar radius of 20 nm (benchmarks/neck3d_base.md): 2 nm steps +2.40 % and 0.5 nm steps
++1.14 % from the axisymmetric line load without passes; both +1.18 % with them (2–3 Newton iterations a pass).
+
 The collar ring's nodes follow a rule too (:class:`RingRule`: at the collar's height z_c): radius
 control holds their mean radius, and the band acts at the current height, so the ring must stay
 under the band, whatever the mesh equation does along the tube.
@@ -462,7 +470,10 @@ class AleShellModel(ShellModel):
                            ring_stiffness=ring_stiffness, slaved_midedges=slaved_midedges,
                            mesh_equation=mesh_equation, mesh_length=mesh_length, tension=tension)
         super().__init__(chart, embedding, coordinate, membrane, fem_options, edges, collar, comm=comm)
-        self.relax_passes = 0           # nothing to relax: no shear stabilisation
+        # no shear stabilisation to relax; the passes of equilibrate() move N̂ instead (module docstring,
+        # "Normal passes"): fem.normal_passes, until the response changes by less than fem.normal_rtol
+        self.relax_passes = int(getattr(fem_options, "normal_passes", 0))
+        self.relax_rtol = float(getattr(fem_options, "normal_rtol", 1e-5))
         self._area_gradient = None
         self._area_border = (Border(self.tension, self.tension_load_form, self._area_constraint,
                                     ctol=1e-10 * self.reference_area, name="area")

@@ -1,0 +1,60 @@
+"""Issue #7, the base in 3D: `constrict run neck3d_base_quick` against its axisymmetric twin.
+
+The reference surface is the axisymmetric model's unpinched base (flat edge r = 60 nm, tube end at
+z = 80 nm) revolved, both edges clamped (the tube end's radius held: the twin's ``tube_end = "fixed"``),
+tension reservoir; the collar a band in the current height at z = 12.5 nm, along the normal (the twin's
+``measure = "spatial"``). Quick mesh: 8 nm, 2 nm at the collar (14,754 dofs), collar radius 31 -> 20 nm in
+two steps of 5.5 nm, each re-solved with N̂ moved to the state's normal (fem.normal_passes: the state does
+not depend on the step).
+
+Measured (Debian 12): unpinched collar radius 31.0013 nm against the twin's 30.9682 (+0.11 %); line load
+at 20 nm 0.31389 pN/nm against 0.31024 (+1.18 %; the 4/1 nm mesh +0.51 %, 2.83/0.71 nm +0.33 %); the
+same 0.31389 with 2 nm steps. The bounds are the issue's quick-mesh 2 % and, for the unpinched radius, the
+0.15 % that separates this mesh's discrete equilibrium from the exact one (the 4/1 mesh: +0.02 %).
+"""
+from __future__ import annotations
+
+import csv
+import json
+
+import pytest
+
+
+@pytest.fixture(scope="module")
+def base_run(run_constrict, tmp_path_factory):
+    out = tmp_path_factory.mktemp("base3d") / "run"
+    res = run_constrict(["neck3d_base_quick"], out, timeout=1800)
+    assert res.returncode == 0, res.stderr[-3000:]
+    summary = json.loads((out / "summary.json").read_text())
+    with open(out / "series_3d.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    with open(out / "series_axisym.csv", newline="") as fh:
+        twin = list(csv.DictReader(fh))
+    return out, summary, rows, twin
+
+
+def test_unpinched_3d_base_is_the_axisymmetric_equilibrium(base_run):
+    _, summary, rows, twin = base_run
+    assert summary["case"] == "base" and summary["stopped"] == ""
+    first = rows[0]
+    assert float(first["line_load_pN_per_nm"]) == 0.0
+    assert float(first["collar_radius_nm"]) == pytest.approx(float(twin[0]["collar_radius_nm"]), rel=1.5e-3)
+    assert float(first["collar_radius_nm"]) > 30.9          # the flared junction, not the tube's 17.6 nm
+    assert float(first["tension_pN_per_nm"]) == 0.2         # the reservoir
+
+
+def test_3d_base_line_load_matches_the_axisymmetric_twin(base_run):
+    out, summary, rows, twin = base_run
+    last = rows[-1]
+    assert float(last["collar_radius_nm"]) == pytest.approx(20.0, abs=1e-6)
+    load, axisym = float(last["line_load_pN_per_nm"]), float(last["axisym_line_load_pN_per_nm"])
+    assert axisym == pytest.approx(0.31024, rel=1e-3)       # the twin of the 3D problem (fixed end, spatial band)
+    assert load == pytest.approx(axisym, rel=0.02)
+    assert float(last["line_load_rel_diff"]) == pytest.approx(load / axisym - 1.0, rel=1e-6)
+    for r in rows[1:]:
+        assert float(r["relax_change"]) <= 1e-4               # every step's normal passes converged
+        assert int(r["relax_iterations"]) > 0
+        # the neck sits at the collar (the twin's has no narrower parallel there); this mesh measures it
+        # 1.3 % inside the ring at 20 nm
+        assert float(r["pinch_radius_nm"]) == pytest.approx(float(r["collar_radius_nm"]), rel=0.02)
+    assert (out / "figures" / "neck3d_curves.png").stat().st_size > 10_000      # with the twin's curve
