@@ -21,6 +21,13 @@ uniform tension unknown, or with ``geometry.tension = "reservoir"`` λ = σ). Th
 with ``tension = "area"`` and the collar as a band in the area coordinate
 (2πR × the 3D band in reference arc length: the same material band).
 
+The base (``study.case = "base"``, ALE only; benchmarks/neck3d_base.md): the axisymmetric model's unpinched
+base revolved (:func:`reference_profile`), both edges clamped (the tube end's radius held, as the study's 3D
+base; the twin's ``tube_end = "fixed"``), tension reservoir, the collar band in the current height (the
+twin's ``measure = "spatial"``); the pinch radius on the chart's parallels
+(:meth:`solvers.shell3d.ShellModel.neck_radius`), since the tube above the collar is narrower than the
+unpinched neck. Its first solve backtracks when full Newton steps from the revolved profile fail.
+
 Outputs: ``series_3d.csv`` (one row per converged step: line load, collar and
 pinch radius, constriction, ovality, energies, axial force, area error,
 element quality, Newton iterations, step size, the axisymmetric line load

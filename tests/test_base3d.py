@@ -9,7 +9,7 @@ not depend on the step).
 
 Measured (Debian 12): unpinched collar radius 31.0013 nm against the twin's 30.9682 (+0.11 %); line load
 at 20 nm 0.31389 pN/nm against 0.31024 (+1.18 %; the 4/1 nm mesh +0.51 %, 2.83/0.71 nm +0.33 %); the
-same 0.31389 with 2 nm steps. The bounds are the issue's quick-mesh 2 % and, for the unpinched radius, the
+same 0.31389 with 2 nm steps; on two processes (slow test) every row to 2e-13. The bounds are the issue's quick-mesh 2 % and, for the unpinched radius, the
 0.15 % that separates this mesh's discrete equilibrium from the exact one (the 4/1 mesh: +0.02 %).
 """
 from __future__ import annotations
@@ -58,3 +58,19 @@ def test_3d_base_line_load_matches_the_axisymmetric_twin(base_run):
         # 1.3 % inside the ring at 20 nm
         assert float(r["pinch_radius_nm"]) == pytest.approx(float(r["collar_radius_nm"]), rel=0.02)
     assert (out / "figures" / "neck3d_curves.png").stat().st_size > 10_000      # with the twin's curve
+
+
+@pytest.mark.slow       # 2.5 more minutes
+def test_base_on_two_processes_gives_the_serial_series(base_run, run_constrict, tmp_path):
+    """`mpirun -n 2`: every row of the series equal to the serial one (measured: 2e-13 relative), the
+    pinch radius on the parallels (a gathered chart field) included."""
+    _, _, serial, _ = base_run
+    res = run_constrict(["neck3d_base_quick"], tmp_path / "np2", nprocs=2, timeout=1800)
+    assert res.returncode == 0, res.stderr[-3000:]
+    with open(tmp_path / "np2" / "series_3d.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == len(serial)
+    for r, s in zip(rows, serial):
+        for key in ("collar_radius_nm", "line_load_pN_per_nm", "pinch_radius_nm", "bending_energy_pNnm",
+                    "internal_energy_pNnm", "axial_force_pN"):
+            assert float(r[key]) == pytest.approx(float(s[key]), rel=1e-9, abs=1e-12), key
