@@ -98,6 +98,7 @@ to the state's normal (:meth:`ShellModel.equilibrate`'s passes, :meth:`accept`) 
 by less than ``fem.normal_rtol``: the fixed point N̂ = n(state) does not depend on the path. Measured on the
 quick base at a collar radius of 20 nm (benchmarks/neck3d_base.md): 2 nm steps +2.40 % and 0.5 nm steps
 +1.14 % from the axisymmetric line load without passes; both +1.18 % with them (2–3 Newton iterations a pass).
+On the tube, whose normal turns less under the band, the effect is 2e-4 after a 1 nm step.
 
 The collar ring's nodes follow a rule too (:class:`RingRule`: at the collar's height z_c): radius
 control holds their mean radius, and the band acts at the current height, so the ring must stay
