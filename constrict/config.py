@@ -247,11 +247,15 @@ def estimate_annulus_cells(hole_radius: float, patch_radius: float, hole_mesh_si
     a, b, h_in, h_out = float(hole_radius), float(patch_radius), float(hole_mesh_size), float(mesh_size)
     if not (a > 0 and b > a and h_in > 0 and h_out >= h_in):
         return 0.0
-    g = h_in / a
-    rho1 = min(max(h_out / g, a), b)  # where g·ρ reaches h_out
-    graded = 8.0 * math.pi / (math.sqrt(3.0) * g * g) * math.log(rho1 / a)
-    uniform = 4.0 * math.pi / (math.sqrt(3.0) * h_out * h_out) * (b * b - rho1 * rho1)
-    return graded + uniform
+    # 1/g = a/h_in and 1/h_out, squared by multiplication: a size near the smallest float overflows to
+    # inf (refused as too many cells) instead of dividing by an underflowed 0 (found by tests/test_fuzz.py:
+    # fem.hole_mesh_size = 1e-300)
+    inv_g, inv_h = a / h_in, 1.0 / h_out
+    rho1 = min(max(h_out * inv_g, a), b)  # where g·ρ reaches h_out
+    graded = 8.0 * math.pi / math.sqrt(3.0) * inv_g * inv_g * math.log(rho1 / a) if rho1 > a else 0.0
+    uniform = 4.0 * math.pi / math.sqrt(3.0) * inv_h * inv_h * (b * b - rho1 * rho1) if b > rho1 else 0.0
+    cells = graded + uniform
+    return cells if math.isfinite(cells) else math.inf
 
 
 # ---------------------------------------------------------------------------

@@ -89,6 +89,8 @@ def _error(overrides, name="quick") -> str:
     ("fem.hole_mesh_size=3", "fem.hole_mesh_size = 3 must be <= fem.mesh_size = 2 (nm)"),
     ("fem.min_step=1", "fem.min_step = 1 must be < fem.initial_step = 0.5"),
     ("fem.max_step=0.1", "fem.max_step = 0.1 must be >= fem.initial_step = 0.5"),
+    # a size near the smallest float: refused by the cell estimate (it divided by an underflowed 0 once)
+    ("fem.hole_mesh_size=1e-300", "fem.hole_mesh_size = 1e-300, fem.mesh_size = 2 with geometry.hole_radius = 0.2"),
     # choices
     ('geometry.edge="free"', 'geometry.edge = "free": must be one of "traction", "reservoir"'),
     ("loading.control=pressure", 'loading.control = "pressure": must be one of "height", "force"'),
