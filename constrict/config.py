@@ -814,7 +814,12 @@ class Neck3dConfig:
             if k.mode == "radius":
                 from studies.neck3d import unpinched_collar_radius    # the axisymmetric base, 0.3 s
 
-                r0 = unpinched_collar_radius(self)
+                try:
+                    r0 = unpinched_collar_radius(self)
+                except Exception as exc:    # noqa: BLE001 - the shape equation found no base, or no single z_c
+                    raise ConfigError(f"geometry.base_height = {g.base_height:g}, geometry.outer_radius = "
+                                      f"{g.outer_radius:g}, collar.position = {c.position:g} (nm): the unpinched "
+                                      f"base has no collar ring there ({str(exc).splitlines()[0] if str(exc) else type(exc).__name__})") from None
                 if not k.radius_min < r0:
                     raise ConfigError(f"control.radius_min = {k.radius_min:g} must be < the unpinched base's radius "
                                       f"at the collar, {r0:.4g} nm (collar.position = {c.position:g} nm)")
