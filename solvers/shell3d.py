@@ -163,12 +163,6 @@ def element_sizes(mesh, ref):
     return h_cell, 0.5 * (h_cell("+") + h_cell("-"))
 
 
-def _mpi_sum():
-    from mpi4py import MPI
-
-    return MPI.SUM
-
-
 def cell_qualities(positions: np.ndarray, V_u) -> np.ndarray:
     """q = 4√3 A / (a² + b² + c²) of the straight triangle through each owned cell's three vertices at
     ``positions`` (local P2 nodes × 3 of ``V_u``): 1 equilateral, → 0 degenerate."""
@@ -494,12 +488,14 @@ class ShellModel:
 
         Why not :meth:`pinch_radius` (the least distance of all nodes within the window): on the base the
         window reaches the narrower tube above the collar, which it would report as the neck."""
+        from mpi4py import MPI
+
         from geometry.transfer import ChartField
 
         field = ChartField(self.V_u, self.positions().ravel(), self.comm)
         ring_xy = self.V_u.tabulate_dof_coordinates()[self._ring_nodes, :2]
         rho_ring = self.comm.allreduce(float(np.sum(np.hypot(ring_xy[:, 0], ring_xy[:, 1]))),
-                                       op=_mpi_sum()) / self._ring_count
+                                       op=MPI.SUM) / self._ring_count
         t = np.linspace(math.log(self.chart.inner_radius), math.log(self.chart.outer_radius), samples)
         t = np.unique(np.append(t, math.log(rho_ring)))
         ring = int(np.argmin(np.abs(t - math.log(rho_ring))))
