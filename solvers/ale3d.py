@@ -475,6 +475,7 @@ class AleShellModel(ShellModel):
         # "Normal passes"): fem.normal_passes, until the response changes by less than fem.normal_rtol
         self.relax_passes = int(getattr(fem_options, "normal_passes", 0))
         self.relax_rtol = float(getattr(fem_options, "normal_rtol", 1e-5))
+        self.relax_name = "normal"
         self._area_gradient = None
         self._area_border = (Border(self.tension, self.tension_load_form, self._area_constraint,
                                     ctol=1e-10 * self.reference_area, name="area")

@@ -244,6 +244,8 @@ class ShellModel:
         #: (:meth:`neck_radius`, the axisymmetric model's local minimum)
         self.pinch_measure = "window"
         self.relax_passes = int(fem_options.relax_passes)
+        #: what equilibrate()'s passes move, for their failure messages (the ALE model's move N̂)
+        self.relax_name = "shear relaxation"
         self.relax_rtol = float(fem_options.relax_rtol)
         self.shear_curvature_factor = fem.Constant(mesh, PETSc.ScalarType(fem_options.shear_curvature_factor))
         self.relax_change = 0.0
@@ -640,7 +642,7 @@ class ShellModel:
             self.accept()
             again = self._solve_once()
             if not again.converged:
-                failure = f"shear relaxation pass {k + 1}: {again.reason_name}"
+                failure = f"{self.relax_name} pass {k + 1}: {again.reason_name}"
                 log.info("%s", failure)
                 return dataclasses.replace(again, converged=False, failure=failure)
             self.relax_iterations += again.iterations

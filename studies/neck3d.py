@@ -97,11 +97,19 @@ def reference_profile(cfg):
     return surfaces.RevolvedProfile(state.s, state.r, state.z)
 
 
+def collar_arclength(cfg, profile) -> float:
+    """The collar centre's reference arc length s (nm) on ``profile``: ``collar.position`` itself on the tube
+    (s = z) and in the Lagrangian model (a material band), the arc length at the height ``collar.position``
+    on the ALE base."""
+    if cfg.fem.formulation == "ale" and cfg.study.case != "tube":
+        return float(profile.arclength_at_height(cfg.collar.position))
+    return float(cfg.collar.position)
+
+
 def unpinched_collar_radius(cfg) -> float:
-    """The reference surface's radius (nm) at the collar's height (ALE) or arc length (Lagrangian)."""
+    """The reference surface's radius (nm) at the collar (:func:`collar_arclength`)."""
     profile = reference_profile(cfg)
-    ale = cfg.fem.formulation == "ale"
-    return float(profile.radius(profile.arclength_at_height(cfg.collar.position) if ale else cfg.collar.position))
+    return float(profile.radius(collar_arclength(cfg, profile)))
 
 
 def build_model(cfg, comm=None):
@@ -114,7 +122,7 @@ def build_model(cfg, comm=None):
     g, c = cfg.geometry, cfg.collar
     ale = cfg.fem.formulation == "ale"
     profile = reference_profile(cfg)
-    s_collar = float(profile.arclength_at_height(c.position)) if ale and cfg.study.case != "tube" else c.position
+    s_collar = collar_arclength(cfg, profile)
     kwargs = {} if comm is None else {"comm": comm}
     chart = charts.ring_annulus_chart(1.0, profile.outer_chart_radius,
                                       profile.chart_size(_size_function(cfg, s_collar)),
