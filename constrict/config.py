@@ -582,7 +582,7 @@ class NeckConstrictionConfig:
 # ---------------------------------------------------------------------------
 # The 3D neck-constriction schema
 # ---------------------------------------------------------------------------
-NECK3D_CASES = ("tube", "base")
+NECK3D_CASES = ("tube", "base", "cap")
 
 
 @dataclass(frozen=True)
@@ -593,8 +593,10 @@ class Neck3dStudySection:
                       doc="study kind; selects the schema and the driver module")
     title: str = param("3D neck constriction by a collar", type=str, doc="free text, shown by `constrict list`")
     case: str = param("tube", type=str, choices=NECK3D_CASES,
-                      doc='the 3D case: "tube" (clamped cylinder, area fixed) or "base" (the tube–flat junction, '
-                          'its unpinched shape the axisymmetric one; "ale" only; cap and tubule are not built yet)')
+                      doc='the 3D case: "tube" (clamped cylinder, area fixed), "base" (the tube–flat junction, '
+                          'its unpinched shape the axisymmetric one; "ale" only) or "cap" (a hemisphere on a clamped '
+                          'rim, area fixed; "ale" only; not yet verified: benchmarks/neck3d_cap.md); the whole '
+                          'tubule is not built yet')
     compare_axisym: bool = param(True, type=bool,
                                  doc="also trace the axisymmetric curve of the same problem (series_axisym.csv)")
 
@@ -603,7 +605,8 @@ class Neck3dStudySection:
 class Neck3dGeometrySection:
     """The reference surface. Tube: a cylinder between two clamped ends (u = 0, normal held radial). Base:
     the axisymmetric model's unpinched base (flat edge at r = outer_radius, z = 0; tube end at z = base_height)
-    revolved, both edges clamped (the study's 3D base: the tube end's radius held too)."""
+    revolved, both edges clamped (the study's 3D base: the tube end's radius held too). Cap: the hemisphere
+    of radius ``radius`` on a clamped rim at z = 0, a pole hole of ``hole_radius``."""
 
     radius: float = param(20.0, type=float, units="nm", gt=0.0, le=LENGTH_MAX, doc="tube radius R (tube)")
     tube_length: float = param(100.0, type=float, units="nm", gt=0.0, le=LENGTH_MAX, doc="tube length L (tube)")
@@ -611,6 +614,8 @@ class Neck3dGeometrySection:
                                doc="base: height of the tube end above the flat edge")
     outer_radius: float = param(60.0, type=float, units="nm", gt=0.0, le=LENGTH_MAX,
                                 doc="base: radius of the flat edge; > radius")
+    hole_radius: float = param(1.0, type=float, units="nm", gt=0.0, le=HOLE_MAX,
+                               doc="cap: radius of the pole hole (the study's 3D cap: 1 nm); < radius")
     tension: str = param("area", type=str, choices=("area", "reservoir"),
                          doc='"area": the total area fixed, the tension an unknown (the study\'s clamped tube; '
                              'the only choice of fem.formulation = "lagrangian"); "reservoir": λ = σ given, the '
@@ -794,16 +799,35 @@ class Neck3dConfig:
 
     def check(self) -> None:
         g, c, k, f = self.geometry, self.collar, self.control, self.fem
-        base = self.study.case == "base"
-        top, top_key = (g.base_height, "geometry.base_height") if base else (g.tube_length, "geometry.tube_length")
+        case = self.study.case
+        base, cap = case == "base", case == "cap"
+        if cap:
+            if not g.hole_radius < g.radius:
+                raise ConfigError(f"geometry.hole_radius = {g.hole_radius:g} must be < geometry.radius = "
+                                  f"{g.radius:g} (nm)")
+            top, top_key = math.sqrt(g.radius ** 2 - g.hole_radius ** 2), "the pole hole's height"
+        elif base:
+            top, top_key = g.base_height, "geometry.base_height"
+        else:
+            top, top_key = g.tube_length, "geometry.tube_length"
         if not c.position < top:
             raise ConfigError(f"collar.position = {c.position:g} must be < {top_key} = {top:g} (nm)")
-        if k.mode == "radius" and not base and not k.radius_min < g.radius:
+        if k.mode == "radius" and case == "tube" and not k.radius_min < g.radius:
             raise ConfigError(f"control.radius_min = {k.radius_min:g} must be < geometry.radius = {g.radius:g} (nm)")
+        if case != "tube" and f.formulation != "ale":
+            raise ConfigError(f'study.case = "{case}" needs fem.formulation = "ale" (the Lagrangian shell builds the '
+                              'tube only); set fem.formulation = "ale"')
+        if cap:
+            if g.tension != "area":
+                raise ConfigError(f'study.case = "cap" needs geometry.tension = "area" (got "{g.tension}": a sphere '
+                                  "at zero pressure is an equilibrium only at zero tension, so the cap's area is "
+                                  'fixed, as the axisymmetric cap\'s); set geometry.tension = "area"')
+            if k.mode == "radius":
+                r0 = math.sqrt(g.radius ** 2 - c.position ** 2)      # the hemisphere's radius at the collar height
+                if not k.radius_min < r0:
+                    raise ConfigError(f"control.radius_min = {k.radius_min:g} must be < the hemisphere's radius at "
+                                      f"the collar, {r0:.4g} nm (collar.position = {c.position:g} nm)")
         if base:
-            if f.formulation != "ale":
-                raise ConfigError('study.case = "base" needs fem.formulation = "ale" (the Lagrangian shell builds the '
-                                  'tube only); set fem.formulation = "ale"')
             if g.tension != "reservoir":
                 raise ConfigError(f'study.case = "base" needs geometry.tension = "reservoir" (got "{g.tension}": the '
                                   "base's flat edge holds the tension λ = σ, as the axisymmetric base's); set "

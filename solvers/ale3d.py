@@ -447,6 +447,7 @@ class AleShellModel(ShellModel):
         if tension not in TENSIONS:
             raise ValueError(f"tension must be one of {TENSIONS}, got {tension!r}")
         self.tension_mode = tension
+        self._partial_nodes = None          # nodes with some components fixed (_free_direction_at_partial_nodes)
         if mesh_equation not in MESH_EQUATIONS:
             raise ValueError(f"mesh_equation must be one of {MESH_EQUATIONS}, got {mesh_equation!r}")
         # "normal" is integrated at the vertices, where the P2 mid-edge basis functions vanish: its mid-edge
@@ -676,7 +677,31 @@ class AleShellModel(ShellModel):
         self.N.x.scatter_forward()
         n = self.N.x.array.reshape(-1, 3)
         n /= np.linalg.norm(n, axis=1)[:, None]
+        self._free_direction_at_partial_nodes(n)
         self._update_stretch()
+
+    def _free_direction_at_partial_nodes(self, n):
+        """At the nodes that an edge condition fixes in some components only (the cap's pole hole: x and y),
+        N̂ becomes the unit vector of the free ones (there: ±e_z), so that the free rows are the physics alone.
+
+        Why: a node's rows are the physics along N̂ plus the mesh equation across it, and the Dirichlet rows
+        replace only the fixed components. With N̂ the surface normal, 2.9° from the vertical at the cap's
+        1 nm pole hole, the free z row would hold 5 % of the mesh equation's meridional force there, a force
+        the membrane does not feel. Measured on the quick cap (4/1 nm): its effect is small (unpinched collar
+        radius 17.3280 → 17.3254 nm against the exact 17.3205; with the "normal" mesh equation, the line load
+        after 0.25 nm of constriction +4.38 % → +3.74 % from the twin's at the same constriction); it is not
+        what keeps the 3D cap off its twin (benchmarks/neck3d_cap.md).
+        ``n``: the nodal array of N̂ (local nodes × 3), changed in place."""
+        if self._partial_nodes is None:
+            fixed = np.zeros(n.shape, dtype=bool)
+            fixed.reshape(-1)[np.asarray(self.fixed_dofs, dtype=np.int64)] = True
+            count = fixed.sum(axis=1)
+            nodes = np.nonzero((count > 0) & (count < 3))[0]
+            self._partial_nodes, self._partial_free = nodes, ~fixed[nodes]
+        if not len(self._partial_nodes):
+            return
+        m = n[self._partial_nodes] * self._partial_free
+        n[self._partial_nodes] = m / np.linalg.norm(m, axis=1)[:, None]
 
     def _step_state(self):
         """The splitting field N̂ (saved and restored with the state)."""

@@ -58,7 +58,9 @@ free; "area": total area fixed (an area component a' = r), λ free.
 * cap: rim (s = 0) is a mirror plane: ψ = π/2, z = 0, q = 0 (no shear, the
   study's l = 0); a pole hole of radius ε: r = ε, m = 2 sin ψ (umbilic: the
   pole regularity), e = 0 (no point force).  A sphere at zero pressure needs
-  λ = 0, so the cap runs with fixed area (the study's choice).
+  λ = 0, so the cap runs with fixed area (the study's choice).  With ``rim =
+  "clamped"`` the rim's radius is held instead of q = 0 (r = R: the 3D cap on a
+  clamped rim, the collar above it); the unpinched hemisphere is the same.
 * tube: clamped ends, r = R, ψ = π/2, z = 0 and z = L.
 * base: flat edge r = R_out, ψ = π, z = 0; tube end at z = L: ψ = π/2, q = 0
   (radius free); the study's two-phase "half catenoid" base.  With ``tube_end =
@@ -203,6 +205,9 @@ class NeckSetup:
     # or "fixed" at the unpinched free-end shape's radius (u_x = u_y = 0 on the top edge: the study's 3D base);
     # the unpinched shape is the same, the constricted ones differ
     tube_end: str = "free"
+    # cap only: the rim (s = 0) a "mirror" plane (q = 0, its radius free: the study's axisymmetric cap, the
+    # collar on the rim) or "clamped" at r = radius (the 3D cap on a clamped rim, the collar above it)
+    rim: str = "mirror"
     total_area: Optional[float] = None          # nm², end = "area"; None: the unpinched end = "height" shape's
     spontaneous_curvature: float = 0.0          # C0 (1/nm), W = (κ/2)(2H − C0)²
     kappa_gauss: float = 0.0                    # κ_G (pN nm): only the constant boundary term (module docstring)
@@ -222,6 +227,10 @@ class NeckSetup:
             raise ValueError("tube_end must be 'free' or 'fixed'")
         if self.tube_end == "fixed" and self.case != "base":
             raise ValueError("tube_end = 'fixed' is for the base (the other cases' ends are given)")
+        if self.rim not in ("mirror", "clamped"):
+            raise ValueError("rim must be 'mirror' or 'clamped'")
+        if self.rim == "clamped" and self.case != "cap":
+            raise ValueError("rim = 'clamped' is for the cap (the other cases' first edges are given)")
         if self.end == "area" and (self.case not in ("base", "tubule") or self.tension != "reservoir"
                                    or self.height != "fixed"):
             raise ValueError("end = 'area' is for the base and the fixed-height tubule with tension 'reservoir'")
@@ -547,7 +556,7 @@ def _bc(prob: _Problem):
         b1 = yb[last:last + nc]
         res = [_hamiltonian(a0, c0)]
         if s.case == "cap":   # pole regularity ψ' = sin ψ / r: m = r(2H − c0) = 2 sin ψ − c0 r
-            res += [a0[PSI] - 0.5 * math.pi, a0[Z], a0[GAM],
+            res += [a0[PSI] - 0.5 * math.pi, a0[Z], a0[GAM] if s.rim == "mirror" else a0[R] - s.radius / ell,
                     b1[R] - s.hole_radius / ell, b1[MOM] - 2.0 * math.sin(b1[PSI]) + c0 * b1[R], b1[ETA]]
         elif s.case == "tube":
             (r0, p0, z0), (r1, p1, z1) = _tube_ends(s)

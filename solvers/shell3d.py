@@ -76,11 +76,23 @@ PETSC_PREFIX = "neck3d_"
 
 @dataclass(frozen=True)
 class EdgeCondition:
-    """What holds one chart edge: ``clamp`` fixes u = 0 there (position), ``hold_normal``
-    holds the normal at the reference normal (a clamped, or "ψ given", edge)."""
+    """What holds one chart edge: ``clamp`` fixes the displacement components ``components``
+    (0, 1, 2 = x, y, z) to 0 there (all three: the position), ``hold_normal`` holds the normal at the
+    reference normal (a clamped, or "ψ given", edge).
+
+    A part of the components: the cap's pole hole, ``components = (0, 1)``, is held on the axis and
+    horizontal but free to rise (no axial force: the axisymmetric pole's e = 0). In the ALE model only
+    components tangent to the surface may be fixed so (at the pole x and y are), since a node with a fixed
+    component is out of the mesh rules (:class:`solvers.ale3d.MidEdgeRule`, the stability's rows).
+    """
 
     clamp: bool = True
     hold_normal: bool = True
+    components: tuple = (0, 1, 2)
+
+    def __post_init__(self):
+        if not self.components or any(c not in (0, 1, 2) for c in self.components):
+            raise ValueError(f"components must be a non-empty subset of (0, 1, 2), got {self.components!r}")
 
 
 class BandLoad:
@@ -398,7 +410,7 @@ class ShellModel:
             if not cond.clamp:
                 continue
             facets = compat.tag_indices(self.chart.facet_tags, tag)
-            for comp in range(3):
+            for comp in cond.components:
                 dofs = fem.locate_dofs_topological(sub.sub(comp), fdim, facets)
                 bcs.append(fem.dirichletbc(zero, dofs, sub.sub(comp)))
                 fixed.append(np.asarray(dofs))

@@ -28,6 +28,11 @@ twin's ``measure = "spatial"``); the pinch radius on the chart's parallels
 (:meth:`solvers.shell3d.ShellModel.neck_radius`), since the tube above the collar is narrower than the
 unpinched neck. Its first solve backtracks when full Newton steps from the revolved profile fail.
 
+The cap (``study.case = "cap"``, ALE only; benchmarks/neck3d_cap.md): the hemisphere R on a clamped rim
+(z = 0), its pole a small hole (``geometry.hole_radius``, the study's 3D cap: 1 nm) held on the axis with its
+normal vertical but free to rise; area fixed (a sphere at zero pressure needs Λ = 0); the collar band in the
+current height above the rim; the twin is the axisymmetric cap with ``rim = "clamped"``.
+
 Outputs: ``series_3d.csv`` (one row per converged step: line load, collar and
 pinch radius, constriction, ovality, energies, axial force, area error,
 element quality, Newton iterations, step size, the axisymmetric line load
@@ -83,9 +88,9 @@ def _size_function(cfg, collar_arclength: float):
 
 def reference_profile(cfg):
     """The unpinched reference meridian (:class:`geometry.surfaces.RevolvedProfile`, s = 0 at the first,
-    bottom edge). Tube: the cylinder. Base: the axisymmetric model's unpinched base
-    (:func:`solvers.axisym_neck.unpinched` of :func:`axisym_setup`), so the 3D run starts at the discrete
-    image of an exact equilibrium."""
+    bottom edge). Tube: the cylinder. Base and cap: the axisymmetric model's unpinched shape
+    (:func:`solvers.axisym_neck.unpinched` of :func:`axisym_setup`: the base, the hemisphere from its rim to
+    the pole hole), so the 3D run starts at the discrete image of an exact equilibrium."""
     from geometry import surfaces
 
     g = cfg.geometry
@@ -114,8 +119,9 @@ def unpinched_collar_radius(cfg) -> float:
 
 def build_model(cfg, comm=None):
     """The 3D shell of the config's case (:func:`reference_profile`), at its unpinched reference (not yet
-    solved). Both edges clamped (u = 0, the normal held); the collar ring at the collar's reference arc
-    length ("lagrangian") or height ("ale")."""
+    solved). Both edges clamped (u = 0, the normal held), except the cap's pole hole (x = y = 0, the normal
+    held vertical, free to rise); the collar ring at the collar's reference arc length ("lagrangian") or
+    height ("ale")."""
     from geometry import charts
     from solvers import shell3d
 
@@ -130,6 +136,8 @@ def build_model(cfg, comm=None):
                                       rotation=math.radians(cfg.fem.mesh_rotation),
                                       symmetry=cfg.fem.mesh_symmetry, **kwargs)
     edges = {charts.INNER: shell3d.EdgeCondition(), charts.OUTER: shell3d.EdgeCondition()}
+    if cfg.study.case == "cap":     # the pole hole (the chart's inner edge) on the axis, horizontal, free to rise
+        edges[charts.INNER] = shell3d.EdgeCondition(components=(0, 1))
     collar = dict(position=c.position, width=c.height, edge_width=c.edge_width, direction=c.direction,
                   nominal_height=c.height)
     if ale:
@@ -159,7 +167,9 @@ def axisym_setup(cfg):
     """The axisymmetric problem identical to the 3D one. Lagrangian: area fixed, the collar band in the
     area coordinate (2πR × the 3D band in reference arc length). ALE: the normal band in the height z, and
     the tension of ``geometry.tension`` (area fixed, or the reservoir λ = σ); the base with its tube end's
-    radius held (``tube_end = "fixed"``), as the 3D base's clamped edge holds it."""
+    radius held (``tube_end = "fixed"``), as the 3D base's clamped edge holds it; the cap on its clamped rim
+    (``rim = "clamped"``), area fixed, with the pole hole of the 3D chart (its held normal there against the
+    axisymmetric pole's m = 2 sin ψ: the line load changes by 1e-5 between holes of 1 and 0.2 nm)."""
     from solvers.axisym_neck import Collar, NeckSetup
 
     g, c, m = cfg.geometry, cfg.collar, cfg.membrane
@@ -171,6 +181,9 @@ def axisym_setup(cfg):
         if cfg.study.case == "base":
             return NeckSetup(case="base", length=g.base_height, outer_radius=g.outer_radius, tension="reservoir",
                              tube_end="fixed", collar=collar, **common)
+        if cfg.study.case == "cap":
+            return NeckSetup(case="cap", hole_radius=g.hole_radius, tension="area", rim="clamped", collar=collar,
+                             **common)
         return NeckSetup(case="tube", length=g.tube_length, tension=g.tension, collar=collar, **common)
     circumference = 2.0 * math.pi * g.radius
     collar = Collar(height=circumference * c.height, position=circumference * c.position, measure="area",
@@ -293,6 +306,9 @@ def run(cfg, run) -> dict:
     m, k = cfg.membrane, cfg.control
     run.log.info("3D neck (%s): κ = %g pN·nm, σ = %g pN/nm, collar %g nm %s, %s control",
                  cfg.study.case, m.kappa, m.sigma, cfg.collar.height, cfg.collar.direction, k.mode)
+    if cfg.study.case == "cap":
+        run.log.warning("the 3D cap is not yet verified: its line load is 4-7 %% above the axisymmetric twin's "
+                        "on the quick mesh, and its mesh degrades fast (benchmarks/neck3d_cap.md)")
     axisym_rows, axisym_stop, axisym_states = (_trace_axisym(cfg, run) if cfg.study.compare_axisym
                                                else ([], "not run", []))
     twin = AxisymTwin(axisym_setup(cfg), axisym_states, k.axisym_tol)

@@ -316,3 +316,23 @@ def test_ale_mesh_equations_are_the_models():
     from solvers.ale3d import MESH_EQUATIONS
 
     assert ALE_MESH_EQUATIONS == MESH_EQUATIONS
+
+
+def test_neck3d_cap_checks_name_the_key():
+    """The 3D cap: the ALE shell, the area fixed (a sphere at zero pressure is an equilibrium at zero tension
+    only), the collar below the pole hole and a target radius below the hemisphere's at the collar; each
+    refusal names the key and the bound."""
+    cap = ['study.case="cap"', 'fem.formulation="ale"', 'collar.direction="normal"', "collar.position=10",
+           "control.radius_min=15"]
+    cfg = load_config("neck3d_tube_quick", cap)
+    assert cfg.study.case == "cap" and cfg.geometry.hole_radius == 1.0
+    assert _error(cap + ['geometry.tension="reservoir"'], name="neck3d_tube_quick").startswith(
+        'study.case = "cap" needs geometry.tension = "area" (got "reservoir"')
+    assert _error(cap[:1] + ['collar.direction="normal"', "collar.position=10", "control.radius_min=15"],
+                  name="neck3d_tube_quick").startswith('study.case = "cap" needs fem.formulation = "ale"')
+    assert _error(cap + ["collar.position=19.99"], name="neck3d_tube_quick") == \
+        "collar.position = 19.99 must be < the pole hole's height = 19.975 (nm)"
+    assert _error(cap + ["control.radius_min=17.5"], name="neck3d_tube_quick") == \
+        "control.radius_min = 17.5 must be < the hemisphere's radius at the collar, 17.32 nm (collar.position = 10 nm)"
+    assert _error(cap + ["geometry.hole_radius=20"], name="neck3d_tube_quick") == \
+        "geometry.hole_radius = 20 must be < geometry.radius = 20 (nm)"

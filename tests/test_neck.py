@@ -130,6 +130,28 @@ def test_base_fixed_tube_end_holds_the_unpinched_radius():
     assert b.line_load > 1.02 * a.line_load
 
 
+CAP_CLAMPED = NeckSetup(case="cap", hole_radius=1.0, tension="area", rim="clamped",
+                        collar=Collar(height=1.0, position=10.0, measure="spatial", direction="normal"))
+
+
+def test_cap_on_a_clamped_rim_holds_its_rim():
+    """rim = "clamped" (the 3D cap on a clamped rim, the collar at z = 10 nm): unpinched, the hemisphere
+    (collar radius √(R² − z_c²), Λ = 0); squeezed, the rim keeps r = R while the area stays fixed, and the
+    tension turns compressive (the cap's area must go above the collar: Λ = −1.46 pN/nm at 15 nm)."""
+    from solvers.axisym_neck import _reference_area
+
+    free = unpinched(CAP_CLAMPED, TOL)
+    assert free.collar_radius == pytest.approx(math.sqrt(20.0 ** 2 - 10.0 ** 2), rel=1e-8)
+    assert abs(free.edge_tension) < 1e-8
+    state = _walk(CAP_CLAMPED, [17.0, 16.0, 15.0])
+    assert state.r[0] == pytest.approx(20.0, rel=1e-10) and state.z[0] == pytest.approx(0.0, abs=1e-10)
+    area = 2 * math.pi * CAP_CLAMPED.length_unit ** 2 * _reference_area(CAP_CLAMPED)
+    assert state.area == pytest.approx(area, rel=1e-6)
+    assert state.edge_tension == pytest.approx(-1.4622, rel=1e-3)
+    with pytest.raises(ValueError, match="rim = 'clamped' is for the cap"):
+        replace(TUBE, rim="clamped")
+
+
 def test_spatial_band_jacobian_and_tube_limit():
     """The "spatial" band φ(z − z_c) (the 3D ALE collar): the shape equations' analytic Jacobian matches
     central differences on a squeezed base; on a tube, whose meridian is vertical under the band, it loads

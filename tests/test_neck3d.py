@@ -210,6 +210,7 @@ def test_stability_count_of_the_unpinched_tube_and_of_a_negative_tension(quick_t
     model.restore(start)
 
 
+@pytest.mark.slow       # 2.5 min (a second Lagrangian build and solve); the default run was 20 min in CI
 def test_turning_the_mesh_about_the_axis_changes_no_metric(quick_tube):
     """The chart geometry turned by 37° before meshing gives another mesh of the same surface (the
     circles' seams move: 5068 cells against 5032); one radius-control step to r_c = 19 nm on each
@@ -258,6 +259,7 @@ def test_two_processes_give_the_serial_curve(run_constrict, tmp_path):
     assert float(rows[2][-1]["collar_radius_nm"]) == pytest.approx(19.0, abs=1e-6)   # the last target
 
 
+@pytest.mark.slow       # 5 min on the Lagrangian shell; the ALE twins of the default run: test_base3d, test_cap3d
 def test_line_load_matches_the_axisymmetric_model(quick_tube):
     """Before any loss of symmetry the 3D line load at fixed collar radius is the axisymmetric one of
     the same problem (area-fixed tube, the same material band) within 2 % on the quick mesh at
