@@ -266,6 +266,8 @@ class ShellModel:
         self._build_spaces()
         self.X0 = fem.Function(self.V_u)
         self.X0.interpolate(embedding)
+        if getattr(fem_options, "exact_edges", False):
+            self._edge_nodes_on_circles(embedding)
         self.X_shear = fem.Function(self.V_u)
         self.X_shear.x.array[:] = self.X0.x.array
         V_s = compat.lagrange_space(mesh, 2)
@@ -400,6 +402,26 @@ class ShellModel:
         q = ufl.TestFunction(self.V_dg0)
         self._cell_H = compat.form(kin.mean_curvature * kin.area_density * q * dx)
         self._cell_A = compat.form(kin.area_density * q * dx)
+
+    def _edge_nodes_on_circles(self, embedding):
+        """X0 at the P2 nodes of the chart's INNER and OUTER edges evaluated at their points moved radially onto
+        the edge's circle (``fem.exact_edges``).
+
+        Why: gmsh's chart edges are straight chords, so a boundary edge's mid-edge node lies at ρ cos(π/n)
+        inside the circle ρ, n the edge's segments; the embedding maps it into the surface, a sag of
+        r (1 − cos(π/n)) ≈ 0.1 nm along the meridian on a 20 nm rim meshed at 4 nm. The clamped edge is then
+        scalloped and the reference area short: on the quick cap (4/1 nm) by 0.217 %, which the fixed-area cap
+        answered with a bulge of its unpinched collar radius. With the nodes on the circles: 6.5e-6."""
+        fdim = self.mesh.topology.dim - 1
+        xy = self.V_u.tabulate_dof_coordinates()[:, :2]
+        X = self.X0.x.array.reshape(-1, 3)
+        for tag, radius in ((charts.INNER, self.chart.inner_radius), (charts.OUTER, self.chart.outer_radius)):
+            facets = compat.tag_indices(self.chart.facet_tags, tag)
+            nodes = np.asarray(fem.locate_dofs_topological(self.V_u, fdim, facets))
+            if len(nodes):
+                points = xy[nodes] * (radius / np.hypot(xy[nodes, 0], xy[nodes, 1]))[:, None]
+                X[nodes] = np.asarray(embedding(points.T)).T
+        self.X0.x.scatter_forward()
 
     def _build_bcs(self):
         fdim = self.mesh.topology.dim - 1

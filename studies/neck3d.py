@@ -130,8 +130,17 @@ def build_model(cfg, comm=None):
     profile = reference_profile(cfg)
     s_collar = collar_arclength(cfg, profile)
     kwargs = {} if comm is None else {"comm": comm}
-    chart = charts.ring_annulus_chart(1.0, profile.outer_chart_radius,
-                                      profile.chart_size(_size_function(cfg, s_collar)),
+    size = _size_function(cfg, s_collar)
+    if cfg.study.case == "cap":
+        # the pole: r falls to the hole's 1 nm, so the size is capped by the neck's rule h ≤ 2πr/n (as every
+        # remesh has it, solvers.remesh.conformal_chart); without it the 4 nm elements of the quick mesh
+        # covered the hole's region whole and the reference area was 0.22 % short. The tube and the base
+        # keep their documented meshes (the cap would change the coarse ones, whose 8 nm exceed 2πR/24).
+        import numpy as np
+
+        size = (lambda plain: lambda s: np.minimum(plain(s), 2.0 * math.pi * profile.radius(s)
+                                                   / cfg.fem.neck_elements_around))(size)
+    chart = charts.ring_annulus_chart(1.0, profile.outer_chart_radius, profile.chart_size(size),
                                       rings=[float(profile.chart_radius(s_collar))],
                                       rotation=math.radians(cfg.fem.mesh_rotation),
                                       symmetry=cfg.fem.mesh_symmetry, **kwargs)
@@ -307,8 +316,8 @@ def run(cfg, run) -> dict:
     run.log.info("3D neck (%s): κ = %g pN·nm, σ = %g pN/nm, collar %g nm %s, %s control",
                  cfg.study.case, m.kappa, m.sigma, cfg.collar.height, cfg.collar.direction, k.mode)
     if cfg.study.case == "cap":
-        run.log.warning("the 3D cap is not yet verified: its line load is 4-7 %% above the axisymmetric twin's "
-                        "on the quick mesh, and its mesh degrades fast (benchmarks/neck3d_cap.md)")
+        run.log.warning("the 3D cap is not yet verified: its line load is 3 %% above the axisymmetric twin's "
+                        "on the quick mesh, and remeshing is untested on it (benchmarks/neck3d_cap.md)")
     axisym_rows, axisym_stop, axisym_states = (_trace_axisym(cfg, run) if cfg.study.compare_axisym
                                                else ([], "not run", []))
     twin = AxisymTwin(axisym_setup(cfg), axisym_states, k.axisym_tol)

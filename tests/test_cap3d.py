@@ -2,10 +2,12 @@
 
 The hemisphere R = 20 nm on a clamped rim (z = 0), its pole a 1 nm hole held on the axis with its normal
 held and free to rise, area fixed (``benchmarks/neck3d_cap_quick.toml``, 4 nm, 1 nm at the collar ring at
-z = 10 nm). The unpinched state must be the discrete equilibrium of the revolved exact hemisphere: Λ = 0 and
-a collar radius √(R² − z_c²) = 17.3205 nm up to the discretisation. Measured (Debian 12): converged at
-|F| = 4e-7 pN, collar radius 17.3254 nm (+0.028 %), Λ = 0.0073 pN/nm, the ring's n = 1 amplitude 2.2e-4
-(a 0.004 nm sideways shift: the mesh is not symmetric), n = 2..6 below 2e-5.
+z = 10 nm, at most 2πr/24 near the pole, the edge nodes on their circles: ``fem.exact_edges``). The
+unpinched state must be the discrete equilibrium of the revolved exact hemisphere: Λ = 0 and a collar
+radius √(R² − z_c²) = 17.3205 nm up to the discretisation. Measured (Debian 12): converged at |F| = 3e-8
+pN, collar radius 17.32089 nm (+2.2e-5), Λ = 0.0010 pN/nm, the ring's azimuthal amplitudes below 4e-5.
+The reference area is the zone's to −6.5e-6; without the edge nodes on their circles it was 0.217 % short and the fixed-area cap
+answered with a bulge: collar radius 17.3254 nm (+2.8e-4), Λ = 0.0073 pN/nm, n = 1 amplitude 2.2e-4.
 """
 from __future__ import annotations
 
@@ -24,12 +26,15 @@ def test_unpinched_3d_cap_is_the_hemisphere():
 
     cfg = load_config(CONFIG)
     model = neck3d.build_model(cfg)
+    g = cfg.geometry        # the reference area: the spherical zone's from the rim to the hole (measured −6.5e-6)
+    zone = 2 * math.pi * g.radius * math.sqrt(g.radius ** 2 - g.hole_radius ** 2)
+    assert model.reference_area == pytest.approx(zone, rel=2e-5)
     first = model.solve_at(0.0)
     assert first.converged, first.reason_name
     assert model.residual_norm() < cfg.fem.newton_atol
     rec = model.record()
     exact = math.sqrt(cfg.geometry.radius ** 2 - cfg.collar.position ** 2)
-    assert rec["collar_radius_nm"] == pytest.approx(exact, rel=1e-3)
-    assert abs(rec["tension_pN_per_nm"]) < 0.01                   # exact 0; the discrete 0.0073
-    assert rec["mode1_amplitude"] < 5e-4 and max(rec[f"mode{n}_amplitude"] for n in range(2, 7)) < 1e-4
+    assert rec["collar_radius_nm"] == pytest.approx(exact, rel=1e-4)
+    assert abs(rec["tension_pN_per_nm"]) < 0.004                  # exact 0; the discrete 0.0010
+    assert max(rec[f"mode{n}_amplitude"] for n in range(1, 7)) < 2e-4
     assert abs(rec["area_error"]) < 1e-10                         # the area constraint holds
