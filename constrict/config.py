@@ -770,11 +770,12 @@ class Neck3dFemSection:
                                doc='"ale": normal_passes stop once the response (pressure or collar radius) changed '
                                    "less than this (relative) in the last one")
     exact_edges: bool = param(False, type=bool,
-                              doc="the P2 nodes of the chart's two boundary circles evaluated on the circles, not at "
-                                  "the straight chords' midpoints (solvers/shell3d.py, ShellModel.exact_edges): the "
-                                  "clamped edges become the exact circles of the reference; measured on the quick cap, "
-                                  "its reference area 0.217 % short without it, 6.5e-6 with it. The shipped tube and "
-                                  "base configs keep false (their figures were measured so)")
+                              doc="the P2 nodes of the chart's two boundary circles evaluated on the circles, not "
+                                  "at the straight chords' midpoints (solvers/shell3d.py, "
+                                  "ShellModel._edge_nodes_on_circles): the clamped edges become the exact circles "
+                                  "of the reference; measured on the quick cap, its reference area 0.217 % short "
+                                  "without it, 6.5e-6 with it. The shipped tube and base configs keep false (their "
+                                  "figures were measured so)")
     jacobian_blocks: int = param(1, type=int, ge=1, le=9,
                                  doc='"ale": the Jacobian and the stability Hessian compiled whole (1) or in 3 (per '
                                      'trial component) or 9 (per test × trial component pair) blocks: the same matrix, '

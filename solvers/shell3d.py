@@ -80,8 +80,8 @@ class EdgeCondition:
     (0, 1, 2 = x, y, z) to 0 there (all three: the position), ``hold_normal`` holds the normal at the
     reference normal (a clamped, or "ψ given", edge).
 
-    A part of the components: the cap's pole hole, ``components = (0, 1)``, is held on the axis and
-    horizontal but free to rise (no axial force: the axisymmetric pole's e = 0). In the ALE model only
+    A part of the components: the cap's pole hole, ``components = (0, 1)``, is held on the axis but free
+    to rise (no axial force: the axisymmetric pole's e = 0). In the ALE model only
     components tangent to the surface may be fixed so (at the pole x and y are), since a node with a fixed
     component is out of the mesh rules (:class:`solvers.ale3d.MidEdgeRule`, the stability's rows).
     """

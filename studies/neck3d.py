@@ -30,7 +30,7 @@ unpinched neck. Its first solve backtracks when full Newton steps from the revol
 
 The cap (``study.case = "cap"``, ALE only; benchmarks/neck3d_cap.md): the hemisphere R on a clamped rim
 (z = 0), its pole a small hole (``geometry.hole_radius``, the study's 3D cap: 1 nm) held on the axis with its
-normal vertical but free to rise; area fixed (a sphere at zero pressure needs Λ = 0); the collar band in the
+normal held, but free to rise; area fixed (a sphere at zero pressure needs Λ = 0); the collar band in the
 current height above the rim; the twin is the axisymmetric cap with ``rim = "clamped"``.
 
 Outputs: ``series_3d.csv`` (one row per converged step: line load, collar and
@@ -119,8 +119,8 @@ def unpinched_collar_radius(cfg) -> float:
 
 def build_model(cfg, comm=None):
     """The 3D shell of the config's case (:func:`reference_profile`), at its unpinched reference (not yet
-    solved). Both edges clamped (u = 0, the normal held), except the cap's pole hole (x = y = 0, the normal
-    held vertical, free to rise); the collar ring at the collar's reference arc length ("lagrangian") or
+    solved). Both edges clamped (u = 0, the normal held), except the cap's pole hole (x = y = 0 and the
+    normal held, free to rise); the collar ring at the collar's reference arc length ("lagrangian") or
     height ("ale")."""
     from geometry import charts
     from solvers import shell3d
@@ -138,14 +138,16 @@ def build_model(cfg, comm=None):
         # keep their documented meshes (the cap would change the coarse ones, whose 8 nm exceed 2πR/24).
         import numpy as np
 
-        size = (lambda plain: lambda s: np.minimum(plain(s), 2.0 * math.pi * profile.radius(s)
-                                                   / cfg.fem.neck_elements_around))(size)
+        plain = size
+
+        def size(s):
+            return np.minimum(plain(s), 2.0 * math.pi * profile.radius(s) / cfg.fem.neck_elements_around)
     chart = charts.ring_annulus_chart(1.0, profile.outer_chart_radius, profile.chart_size(size),
                                       rings=[float(profile.chart_radius(s_collar))],
                                       rotation=math.radians(cfg.fem.mesh_rotation),
                                       symmetry=cfg.fem.mesh_symmetry, **kwargs)
     edges = {charts.INNER: shell3d.EdgeCondition(), charts.OUTER: shell3d.EdgeCondition()}
-    if cfg.study.case == "cap":     # the pole hole (the chart's inner edge) on the axis, horizontal, free to rise
+    if cfg.study.case == "cap":     # the pole hole (the chart's inner edge) on the axis, free to rise
         edges[charts.INNER] = shell3d.EdgeCondition(components=(0, 1))
     collar = dict(position=c.position, width=c.height, edge_width=c.edge_width, direction=c.direction,
                   nominal_height=c.height)
