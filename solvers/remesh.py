@@ -84,22 +84,25 @@ def _rounded(value: float, digits: int) -> float:
     return float(f"{value:.{digits}g}")
 
 
+def around_capped_size(profile, size, elements_around: int):
+    """The 3D element size h(s) = min(size(s), 2π r(s)/n), n = ``elements_around``, at the arc length s (nm,
+    arrays) of ``profile``: at least n elements around every parallel, so a narrowing neck (or a cap's pole)
+    keeps them."""
+    n = float(elements_around)
+
+    def capped(q):
+        q = np.asarray(q, float)
+        return np.minimum(size(q), 2.0 * math.pi * profile.radius(q) / n)
+    return capped
+
+
 def conformal_chart(profile, s_ring: float, size, elements_around: int, comm):
     """The conformal chart of a revolved ``profile`` (:class:`geometry.surfaces.RevolvedProfile`): the
     annulus 1 ≤ ρ ≤ exp(∫ds/r) with a ring at the chart radius of the collar's arc length ``s_ring``
     (:func:`geometry.charts.ring_annulus_chart`), meshed for the 3D element size
-
-        h(s) = min(size(s), 2π r(s)/n),    n = ``elements_around``,
-
-    ``size(s)`` (nm) at the profile's arc length s (nm, arrays), so the neck keeps n elements around as it
-    narrows. gmsh's inputs are rounded (:func:`_rounded`). Collective on ``comm``."""
-    n = float(elements_around)
-
-    def size_on_surface(q):
-        q = np.asarray(q, float)
-        return np.minimum(size(q), 2.0 * math.pi * profile.radius(q) / n)
-
-    chart_size = profile.chart_size(size_on_surface)
+    :func:`around_capped_size` of ``size(s)`` (nm), so the neck keeps ``elements_around`` elements around
+    as it narrows. gmsh's inputs are rounded (:func:`_rounded`). Collective on ``comm``."""
+    chart_size = profile.chart_size(around_capped_size(profile, size, elements_around))
     return charts.ring_annulus_chart(1.0, _rounded(profile.outer_chart_radius, 10),
                                      lambda rho: _rounded(float(chart_size(rho)), 4),
                                      rings=[_rounded(float(profile.chart_radius(s_ring)), 10)], comm=comm)

@@ -132,16 +132,13 @@ def build_model(cfg, comm=None):
     kwargs = {} if comm is None else {"comm": comm}
     size = _size_function(cfg, s_collar)
     if cfg.study.case == "cap":
-        # the pole: r falls to the hole's 1 nm, so the size is capped by the neck's rule h ≤ 2πr/n (as every
-        # remesh has it, solvers.remesh.conformal_chart); without it the 4 nm elements of the quick mesh
-        # covered the hole's region whole and the reference area was 0.22 % short. The tube and the base
-        # keep their documented meshes (the cap would change the coarse ones, whose 8 nm exceed 2πR/24).
-        import numpy as np
+        # the pole: r falls to the hole's 1 nm, so the size is capped by the neck's rule h ≤ 2πr/n, as every
+        # remesh has it; without it the quick mesh's 4 nm elements covered the hole's region whole. The tube
+        # and the base keep their documented meshes (the cap would change the coarse ones, whose 8 nm exceed
+        # 2πR/24)
+        from solvers.remesh import around_capped_size
 
-        plain = size
-
-        def size(s):
-            return np.minimum(plain(s), 2.0 * math.pi * profile.radius(s) / cfg.fem.neck_elements_around)
+        size = around_capped_size(profile, size, cfg.fem.neck_elements_around)
     chart = charts.ring_annulus_chart(1.0, profile.outer_chart_radius, profile.chart_size(size),
                                       rings=[float(profile.chart_radius(s_collar))],
                                       rotation=math.radians(cfg.fem.mesh_rotation),
