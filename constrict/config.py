@@ -717,9 +717,11 @@ class Neck3dFemSection:
     slaved_midedges: bool = param(False, type=bool,
                                   doc='"ale": the vertices solve the mesh energy\'s stationarity with the mid-edge '
                                       'nodes following their chords (chain rule: solvers/ale3d.py SlavedMeshEquation)')
-    ring_stiffness: float = param(100.0, type=float, units="pN/nm", ge=0.0, le=1e5,
+    ring_stiffness: float = param(1e4, type=float, units="pN/nm", ge=0.0, le=1e6,
                                   doc='"ale": k_r holding the collar ring\'s nodes at the collar height (meridionally; '
-                                      '0: off)')
+                                      '0: off). A penalty: the ring sits (mesh force)/k_r off z_c, and where the '
+                                      'surface slopes there the collar radius is measured that far off (100 pN/nm: '
+                                      '3e-3 nm on the cap, its line load +1.4 %; solvers/ale3d.py RingRule)')
     remesh_quality: float = param(0.6, type=float, ge=0.0, lt=1.0,
                                   doc='"ale": remesh the surface (a new conformal chart of the current shape, the state '
                                       'moved onto it: solvers/remesh.py) once the deformed elements\' least quality '

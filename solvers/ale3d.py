@@ -389,9 +389,16 @@ class RingRule:
     load. With the rule, the ring measures the neck under the collar, and the refined band of the
     chart stays there. ``stiffness`` 0 turns it off. Not a form: :class:`solvers.newton.NewtonSolver`
     ``nodal``.
+
+    The rule is added to the mesh equation's rows, not put in their place, so it is a penalty: the ring
+    sits off z_c by the mesh equation's meridional force over k_r, and where the surface slopes at the
+    collar (dr/dz = −0.58 on the cap at z_c = 10 nm; 0 on the tube's centre) the collar radius is measured
+    that far off. Measured on the quick cap (benchmarks/neck3d_cap.md): k_r = 100 pN/nm left the ring
+    0.9e-3 nm above z_c unpinched and 2.8e-3 nm below it after 0.125 nm of constriction (the collar radius
+    1.6e-3 nm off, the line load +1.4 %); k_r = 1e4 leaves 5e-5 nm, and 1e5 changes the line load by 1e-4.
     """
 
-    def __init__(self, V, X0, w, N, nodes, height, stiffness: float = 100.0):
+    def __init__(self, V, X0, w, N, nodes, height, stiffness: float = 1e4):
         self.X0, self.w, self.N = X0, w, N
         self.nodes = np.asarray(nodes, dtype=np.int64)
         self.height = height                    # fem.Constant: the collar's z_c (nm)
@@ -441,7 +448,7 @@ class AleShellModel(ShellModel):
 
     def __init__(self, chart, embedding, coordinate, membrane, fem_options, edges: dict, collar: dict,
                  comm=None, mesh_stiffness: float = 1.0, tangential_stiffness: float = 100.0,
-                 midedge_stiffness: float = 100.0, stability_tangent: str = "reduced", ring_stiffness: float = 100.0,
+                 midedge_stiffness: float = 100.0, stability_tangent: str = "reduced", ring_stiffness: float = 1e4,
                  slaved_midedges: bool = False, mesh_equation: str = "harmonic", mesh_length: float = 20.0,
                  tension: str = "reservoir"):
         if tension not in TENSIONS:

@@ -61,6 +61,10 @@ free; "area": total area fixed (an area component a' = r), λ free.
   λ = 0, so the cap runs with fixed area (the study's choice).  With ``rim =
   "clamped"`` the rim's radius is held instead of q = 0 (r = R: the 3D cap on a
   clamped rim, the collar above it); the unpinched hemisphere is the same.
+  With ``pole = "held"`` the hole's normal is held instead of the regularity
+  (ψ = π − asin(ε/R), the hemisphere's: the 3D cap's held normal at its hole).
+  A held normal clamps the rotation at the hole, and its reach falls only as
+  1/ln(R/ε): for a 1 nm hole it stiffens the cap by ≈ 3 % (benchmarks/neck3d_cap.md).
 * tube: clamped ends, r = R, ψ = π/2, z = 0 and z = L.
 * base: flat edge r = R_out, ψ = π, z = 0; tube end at z = L: ψ = π/2, q = 0
   (radius free); the study's two-phase "half catenoid" base.  With ``tube_end =
@@ -208,7 +212,11 @@ class NeckSetup:
     # cap only: the rim (s = 0) a "mirror" plane (q = 0, its radius free: the study's axisymmetric cap, the
     # collar on the rim) or "clamped" at r = radius (the 3D cap on a clamped rim, the collar above it)
     rim: str = "mirror"
-    total_area: Optional[float] = None          # nm², end = "area"; None: the unpinched end = "height" shape's
+    # cap only: the pole hole "smooth" (m = 2 sin ψ − c0 r, the pole's regularity: the hole does not matter)
+    # or "held" (ψ = the hemisphere's π − asin(ε/R): the 3D cap's held normal at its hole)
+    pole: str = "smooth"
+    # nm²: end = "area" (None: the unpinched end = "height" shape's), or the cap's fixed area (None: the zone's)
+    total_area: Optional[float] = None
     spontaneous_curvature: float = 0.0          # C0 (1/nm), W = (κ/2)(2H − C0)²
     kappa_gauss: float = 0.0                    # κ_G (pN nm): only the constant boundary term (module docstring)
     # tube only, for tests: clamped end data ((r0, psi0, z0), (r1, psi1, z1)) in nm/rad; None = cylinder
@@ -231,6 +239,13 @@ class NeckSetup:
             raise ValueError("rim must be 'mirror' or 'clamped'")
         if self.rim == "clamped" and self.case != "cap":
             raise ValueError("rim = 'clamped' is for the cap (the other cases' first edges are given)")
+        if self.pole not in ("smooth", "held"):
+            raise ValueError("pole must be 'smooth' or 'held'")
+        if self.pole == "held" and self.case != "cap":
+            raise ValueError("pole = 'held' is for the cap (the tubule's tip is held at ψ = π)")
+        if self.total_area is not None and not (self.total_area > 0 and (self.end == "area" or (
+                self.case == "cap" and self.tension == "area"))):
+            raise ValueError("total_area must be positive, and is for end = 'area' or the cap of tension 'area'")
         if self.end == "area" and (self.case not in ("base", "tubule") or self.tension != "reservoir"
                                    or self.height != "fixed"):
             raise ValueError("end = 'area' is for the base and the fixed-height tubule with tension 'reservoir'")
@@ -508,9 +523,12 @@ def _hamiltonian(y: np.ndarray, c0: float = 0.0) -> float:
 # --------------------------------------------------------------------------
 @functools.lru_cache(maxsize=None)
 def _reference_area(setup: NeckSetup) -> float:
-    """Fixed total area /2πℓ² of the "area" tension mode: that of the unpinched reference shape."""
+    """Fixed total area /2πℓ² of the "area" tension mode: that of the unpinched reference shape (the cap:
+    ``total_area`` if given)."""
     ell = setup.length_unit
     if setup.case == "cap":
+        if setup.total_area is not None:
+            return setup.total_area / (2.0 * math.pi * ell ** 2)
         R_, eps = setup.radius, setup.hole_radius
         return R_ * math.sqrt(R_ ** 2 - eps ** 2) / ell ** 2       # spherical zone from rim to r = ε
     if setup.case == "tube" and setup.ends is None:
@@ -551,13 +569,18 @@ def _bc(prob: _Problem):
         ref = unpinched(replace(s, height="fixed"))
         free_height_force = ref.axial_force * ell / (2.0 * math.pi * s.kappa)
 
+    def pole_row(b1):          # cap: the pole hole's regularity, or its normal held at the hemisphere's
+        if s.pole == "held":
+            return b1[PSI] - (math.pi - math.asin(s.hole_radius / s.radius))
+        return b1[MOM] - 2.0 * math.sin(b1[PSI]) + c0 * b1[R]
+
     def bc(ya, yb, p):
         a0 = yb[:nc] if nseg == 2 else ya[:nc]        # physical start (segment 0 is reversed)
         b1 = yb[last:last + nc]
         res = [_hamiltonian(a0, c0)]
         if s.case == "cap":   # pole regularity ψ' = sin ψ / r: m = r(2H − c0) = 2 sin ψ − c0 r
             res += [a0[PSI] - 0.5 * math.pi, a0[Z], a0[GAM] if s.rim == "mirror" else a0[R] - s.radius / ell,
-                    b1[R] - s.hole_radius / ell, b1[MOM] - 2.0 * math.sin(b1[PSI]) + c0 * b1[R], b1[ETA]]
+                    b1[R] - s.hole_radius / ell, pole_row(b1), b1[ETA]]
         elif s.case == "tube":
             (r0, p0, z0), (r1, p1, z1) = _tube_ends(s)
             res += [a0[R] - r0 / ell, a0[PSI] - p0, a0[Z] - z0 / ell,

@@ -176,8 +176,8 @@ def axisym_setup(cfg):
     area coordinate (2πR × the 3D band in reference arc length). ALE: the normal band in the height z, and
     the tension of ``geometry.tension`` (area fixed, or the reservoir λ = σ); the base with its tube end's
     radius held (``tube_end = "fixed"``), as the 3D base's clamped edge holds it; the cap on its clamped rim
-    (``rim = "clamped"``), area fixed, with the pole hole of the 3D chart (its held normal there against the
-    axisymmetric pole's m = 2 sin ψ: the line load changes by 1e-5 between holes of 1 and 0.2 nm)."""
+    (``rim = "clamped"``), area fixed, with the pole hole of the 3D chart and its held normal (``pole =
+    "held"``: +0.34 % of line load after 0.125 nm of constriction against the smooth pole, for a 1 nm hole)."""
     from solvers.axisym_neck import Collar, NeckSetup
 
     g, c, m = cfg.geometry, cfg.collar, cfg.membrane
@@ -190,8 +190,8 @@ def axisym_setup(cfg):
             return NeckSetup(case="base", length=g.base_height, outer_radius=g.outer_radius, tension="reservoir",
                              tube_end="fixed", collar=collar, **common)
         if cfg.study.case == "cap":
-            return NeckSetup(case="cap", hole_radius=g.hole_radius, tension="area", rim="clamped", collar=collar,
-                             **common)
+            return NeckSetup(case="cap", hole_radius=g.hole_radius, tension="area", rim="clamped", pole="held",
+                             collar=collar, **common)
         return NeckSetup(case="tube", length=g.tube_length, tension=g.tension, collar=collar, **common)
     circumference = 2.0 * math.pi * g.radius
     collar = Collar(height=circumference * c.height, position=circumference * c.position, measure="area",

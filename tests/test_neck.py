@@ -152,6 +152,20 @@ def test_cap_on_a_clamped_rim_holds_its_rim():
         replace(TUBE, rim="clamped")
 
 
+def test_cap_pole_held_keeps_its_normal():
+    """pole = "held" (the 3D cap's held normal at its 1 nm hole): ψ stays the hemisphere's π − asin(ε/R) at
+    the hole while the smooth pole's turns (the line load at 16 nm +0.35 %); the hemisphere is the unpinched
+    shape of both."""
+    held = replace(CAP_CLAMPED, pole="held")
+    psi_hole = math.pi - math.asin(1.0 / 20.0)
+    assert unpinched(held, TOL).psi[-1] == pytest.approx(psi_hole, abs=1e-9)
+    squeezed = {pole: _walk(replace(CAP_CLAMPED, pole=pole), [17.0, 16.0]) for pole in ("smooth", "held")}
+    assert squeezed["held"].psi[-1] == pytest.approx(psi_hole, abs=1e-9)
+    assert abs(squeezed["smooth"].psi[-1] - psi_hole) > 1e-2        # measured 0.029 rad at 16 nm
+    with pytest.raises(ValueError, match="pole = 'held' is for the cap"):
+        replace(TUBE, pole="held")
+
+
 def test_spatial_band_jacobian_and_tube_limit():
     """The "spatial" band φ(z − z_c) (the 3D ALE collar): the shape equations' analytic Jacobian matches
     central differences on a squeezed base; on a tube, whose meridian is vertical under the band, it loads
