@@ -7,10 +7,15 @@ tension reservoir; the collar a band in the current height at z = 12.5 nm, along
 two steps of 5.5 nm, each re-solved with N̂ moved to the state's normal (fem.normal_passes: the state does
 not depend on the step).
 
-Measured (Debian 12): unpinched collar radius 31.0013 nm against the twin's 30.9682 (+0.11 %); line load
-at 20 nm 0.31389 pN/nm against 0.31024 (+1.18 %; the 4/1 nm mesh +0.51 %, 2.83/0.71 nm +0.33 %); the
-same 0.31389 with 2 nm steps; on two processes (slow test) every row to 2e-13. The bounds are the issue's quick-mesh 2 % and, for the unpinched radius, the
-0.15 % that separates this mesh's discrete equilibrium from the exact one (the 4/1 mesh: +0.02 %).
+Measured with the collar ring held by k_r = 1e4 pN/nm (``fem.ring_stiffness``, 2026-12-18): unpinched
+collar radius 31.0093 nm on Debian 12 and 31.0151 on Debian 13 (their gmsh versions mesh differently)
+against the twin's 30.9682 (+0.13 %, +0.15 %; the 4/1 nm mesh +0.043 %: a discretisation error, falling
+3× as h halves); line load at 20 nm 0.31596 and 0.31569 pN/nm against 0.31024 (+1.85 %, +1.76 %).
+Before, with k_r = 100, the ring sat 8.9e-3 nm above the collar height unpinched and measured the radius
+there (benchmarks/neck3d_cap.md): 31.0013 nm (+0.11 %), line load +1.18 % (the 4/1 nm mesh +0.51 %,
+2.83/0.71 nm +0.33 %). The bounds are the issue's quick-mesh 2 % and, for the unpinched radius, 0.25 %:
+this mesh's discretisation error on both systems, with the margin their meshes differ by. On two
+processes (slow test) every row agrees to 2e-13.
 """
 from __future__ import annotations
 
@@ -38,7 +43,7 @@ def test_unpinched_3d_base_is_the_axisymmetric_equilibrium(base_run):
     assert summary["case"] == "base" and summary["stopped"] == ""
     first = rows[0]
     assert float(first["line_load_pN_per_nm"]) == 0.0
-    assert float(first["collar_radius_nm"]) == pytest.approx(float(twin[0]["collar_radius_nm"]), rel=1.5e-3)
+    assert float(first["collar_radius_nm"]) == pytest.approx(float(twin[0]["collar_radius_nm"]), rel=2.5e-3)
     assert float(first["collar_radius_nm"]) > 30.9          # the flared junction, not the tube's 17.6 nm
     assert float(first["tension_pN_per_nm"]) == 0.2         # the reservoir
 
