@@ -15,7 +15,7 @@ Before, with k_r = 100, the ring sat 8.9e-3 nm above the collar height unpinched
 there (benchmarks/neck3d_cap.md): 31.0013 nm (+0.11 %), line load +1.18 % (the 4/1 nm mesh +0.51 %,
 2.83/0.71 nm +0.33 %). The bounds are the issue's quick-mesh 2 % and, for the unpinched radius, 0.25 %:
 this mesh's discretisation error on both systems, with the margin their meshes differ by. On two
-processes (slow test) every row agrees to 2e-13.
+processes (slow test; measured with k_r = 100) every row agrees to 2e-13.
 """
 from __future__ import annotations
 
