@@ -63,8 +63,8 @@ free; "area": total area fixed (an area component a' = r), λ free.
   clamped rim, the collar above it); the unpinched hemisphere is the same.
   With ``pole = "held"`` the hole's normal is held instead of the regularity
   (ψ = π − asin(ε/R), the hemisphere's: the 3D cap's held normal at its hole).
-  A held normal clamps the rotation at the hole, and its reach falls only as
-  1/ln(R/ε): for a 1 nm hole it stiffens the cap by ≈ 3 % (benchmarks/neck3d_cap.md).
+  For a 1 nm hole it raises the line load by 0.34 % after 0.125 nm of
+  constriction and 0.35 % at 16 nm (benchmarks/neck3d_cap.md).
 * tube: clamped ends, r = R, ψ = π/2, z = 0 and z = L.
 * base: flat edge r = R_out, ψ = π, z = 0; tube end at z = L: ψ = π/2, q = 0
   (radius free); the study's two-phase "half catenoid" base.  With ``tube_end =
