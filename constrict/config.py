@@ -651,6 +651,11 @@ class Neck3dControlSection:
                             doc="smallest step before giving up; < initial_step")
     max_step: float = param(1.0, type=float, units="nm or pN/nm²", gt=0.0, le=STEP_MAX, doc="largest step; >= initial_step")
     max_failures: int = param(6, type=int, ge=1, le=1000, doc="consecutive failed steps before giving up")
+    easy_iterations: int = param(4, type=int, ge=1, le=100,
+                                 doc="a step grows (x 1.5, up to max_step) after a solve of at most this many Newton "
+                                     "iterations (in ALE the first solve's, before the normal passes); the cap's "
+                                     "take 6, so at 4 its steps never grow back after a failure "
+                                     "(benchmarks/neck3d_cap.md)")
     axisym_tol: float = param(1e-6, type=float, gt=0.0, le=1e-3, doc="solve_bvp tolerance of the axisymmetric curve")
     stability: bool = param(True, type=bool,
                             doc="inertia test and lowest constrained mode of every converged step "

@@ -528,7 +528,8 @@ def _trace_path(cfg, run, model, first_iterations: int, r0: float, follow: str, 
     stop_value = k.radius_min if k.mode == "radius" else k.pressure_max
     start_value = r0 if k.mode == "radius" else 0.0
     rules = StepRules(k.initial_step, k.min_step, k.max_step, max_failures=k.max_failures)
-    steps = natural_parameter(model, start_value, stop_value, rules, after_step=after_step)
+    steps = natural_parameter(model, start_value, stop_value, rules, easy_iterations=k.easy_iterations,
+                              after_step=after_step)
     if cfg.fem.formulation == "ale" and cfg.fem.remesh_quality > 0.0:
         from solvers.remesh import RemeshingPath, remesh
 
