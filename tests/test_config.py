@@ -336,3 +336,11 @@ def test_neck3d_cap_checks_name_the_key():
         "control.radius_min = 17.5 must be < the hemisphere's radius at the collar, 17.32 nm (collar.position = 10 nm)"
     assert _error(cap + ["geometry.hole_radius=20"], name="neck3d_tube_quick") == \
         "geometry.hole_radius = 20 must be < geometry.radius = 20 (nm)"
+
+
+def test_neck3d_easy_iterations_is_checked_and_reaches_the_continuation():
+    """control.easy_iterations: the step's growth threshold (default 4, as before the key), range named."""
+    assert load_config("neck3d_tube_quick").control.easy_iterations == 4
+    assert load_config("neck3d_tube_quick", ["control.easy_iterations=8"]).control.easy_iterations == 8
+    assert _error(["control.easy_iterations=0"], name="neck3d_tube_quick") == \
+        "control.easy_iterations = 0: must be in [1, 100]"
