@@ -338,7 +338,7 @@ def test_neck3d_cap_checks_name_the_key():
         "geometry.hole_radius = 20 must be < geometry.radius = 20 (nm)"
 
 
-def test_neck3d_easy_iterations_is_checked_and_reaches_the_continuation():
+def test_neck3d_easy_iterations_is_checked():
     """control.easy_iterations: the step's growth threshold (default 4, as before the key), range named."""
     assert load_config("neck3d_tube_quick").control.easy_iterations == 4
     assert load_config("neck3d_tube_quick", ["control.easy_iterations=8"]).control.easy_iterations == 8
