@@ -324,10 +324,11 @@ class RemeshingPath:
         if self._on_remesh is not None:
             self._on_remesh(old, new)
 
-    def steps(self, start: float, stop: float, rules, after_step=None):
+    def steps(self, start: float, stop: float, rules, after_step=None, easy_iterations: int = 4):
         """Yield :class:`solvers.continuation.Step` from ``start`` to ``stop`` (indices count on across
         remeshes); raises :class:`ContinuationError` as :func:`solvers.continuation.natural_parameter`,
-        whose ``after_step`` hook it passes on (it acts on the current :attr:`model`)."""
+        whose ``after_step`` hook and ``easy_iterations`` it passes on (the hook acts on the current
+        :attr:`model`)."""
         import dataclasses
         from solvers.continuation import ContinuationError, natural_parameter
 
@@ -338,7 +339,7 @@ class RemeshingPath:
 
         while True:
             try:
-                for step in natural_parameter(self.model, load, stop, rules,
+                for step in natural_parameter(self.model, load, stop, rules, easy_iterations=easy_iterations,
                                               after_step=hook if after_step is not None else None):
                     load, fresh, count = step.load, False, count + 1
                     rules = dataclasses.replace(rules, initial=step.step_size)

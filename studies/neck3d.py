@@ -564,7 +564,8 @@ def _trace_path(cfg, run, model, first_iterations: int, r0: float, follow: str, 
                                                            slaved_midedges=f.remesh_slaved_midedges,
                                                            mesh_equation=f.remesh_mesh_equation)[0],
                              needs_remesh, on_remesh)
-        steps = path.steps(start_value, stop_value, rules, after_step=after_step)
+        steps = path.steps(start_value, stop_value, rules, after_step=after_step,
+                           easy_iterations=k.easy_iterations)
     error = None
     curve_start = time.perf_counter()
     try:

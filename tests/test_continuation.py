@@ -154,3 +154,26 @@ def test_remeshing_path_hands_the_hook_the_index_across_remeshes(monkeypatch):
     indices = [step.index for step in path.steps(0.0, 4.0, StepRules(1.0, 0.1, 1.0), after_step=hook)]
     assert len(path.remeshes) == 1
     assert indices == seen == [1, 2, 3, 4]
+
+
+def test_remeshing_path_passes_easy_iterations_on(monkeypatch):
+    """A step grows (× 1.5) only after a solve of at most ``easy_iterations`` iterations, and RemeshingPath
+    passes the bound on to natural_parameter (the ALE cap's solves take 6: at the default 4 its steps stay
+    at their first size). Solves of 6 iterations: steps 0.5, 0.5, … at 4; 0.5, 0.75, 1.0 (max) at 8."""
+    from solvers import remesh
+
+    class Slow(TwoBranches):
+        num_dofs = 1
+
+        def solve_at(self, t):
+            result = super().solve_at(t)
+            return _Result(result.converged, iterations=6)
+
+    monkeypatch.setattr(remesh, "settle", lambda new, load: new.solve_at(load))
+    sizes = {}
+    for easy in (4, 8):
+        path = remesh.RemeshingPath(Slow(), lambda old: Slow(), lambda model: False)
+        sizes[easy] = [round(step.step_size, 12) for step in path.steps(0.0, 3.0, StepRules(0.5, 0.1, 1.0),
+                                                                          easy_iterations=easy)]
+    assert sizes[4] == [0.5] * 6
+    assert sizes[8] == [0.5, 0.75, 1.0, 0.75]       # the last step ends exactly at 3
