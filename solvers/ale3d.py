@@ -143,6 +143,8 @@ __all__ = ["SpatialCollar", "MidEdgeRule", "RingRule", "AleShellModel", "SlavedM
 STABILITY_TANGENTS = ("reduced", "penalty")
 #: the mesh energies of :func:`mesh_energy_density`
 MESH_EQUATIONS = ("harmonic", "stretched", "winslow", "normal")
+#: k_r of :class:`RingRule` (pN/nm; ``fem.ring_stiffness``'s default: why 1e4 there)
+RING_STIFFNESS = 1e4
 #: the tension of :class:`AleShellModel` (module docstring, "Tension"): σ given, or the area fixed
 TENSIONS = ("reservoir", "area")
 
@@ -398,7 +400,7 @@ class RingRule:
     1.6e-3 nm off, the line load +1.4 %); k_r = 1e4 leaves 5e-5 nm, and 1e5 changes the line load by 1e-4.
     """
 
-    def __init__(self, V, X0, w, N, nodes, height, stiffness: float = 1e4):
+    def __init__(self, V, X0, w, N, nodes, height, stiffness: float = RING_STIFFNESS):
         self.X0, self.w, self.N = X0, w, N
         self.nodes = np.asarray(nodes, dtype=np.int64)
         self.height = height                    # fem.Constant: the collar's z_c (nm)
@@ -448,7 +450,8 @@ class AleShellModel(ShellModel):
 
     def __init__(self, chart, embedding, coordinate, membrane, fem_options, edges: dict, collar: dict,
                  comm=None, mesh_stiffness: float = 1.0, tangential_stiffness: float = 100.0,
-                 midedge_stiffness: float = 100.0, stability_tangent: str = "reduced", ring_stiffness: float = 1e4,
+                 midedge_stiffness: float = 100.0, stability_tangent: str = "reduced",
+                 ring_stiffness: float = RING_STIFFNESS,
                  slaved_midedges: bool = False, mesh_equation: str = "harmonic", mesh_length: float = 20.0,
                  tension: str = "reservoir"):
         if tension not in TENSIONS:
