@@ -727,6 +727,18 @@ class Neck3dFemSection:
                                       '0: off). A penalty: the ring sits (mesh force)/k_r off z_c, and where the '
                                       'surface slopes there the collar radius is measured that far off (100 pN/nm: '
                                       '3e-3 nm on the cap, its line load +1.4 %; solvers/ale3d.py RingRule)')
+    pole_blend: float = param(3.0, type=float, units="nm", ge=0.0, le=100.0,
+                              doc='"ale", the cap: over this distance from the pole hole the nodes\' direction N̂ turns '
+                                  'from the surface normal to the hole\'s free direction e_z (weight exp(-(d/ℓ)²)), '
+                                  'so the rising pole moves as a translation; 0: the normal up to the hole, whose '
+                                  'first ring of elements is then strained by the rise (the first 0.125 nm step '
+                                  'of the quick cap diverged). solvers/ale3d.py AleShellModel')
+    ring_blend: float = param(0.0, type=float, units="nm", ge=0.0, le=100.0,
+                              doc='"ale": over this distance from the collar ring the nodes\' direction N̂ turns '
+                                  'from the surface normal to its horizontal part, the way the ring (held at the '
+                                  'collar height) moves (weight exp(-(d/ℓ)²)); where the surface slopes at the '
+                                  'collar (the cap) the row of elements beside the ring is otherwise squeezed '
+                                  'as the neck narrows; 0: off. solvers/ale3d.py AleShellModel')
     remesh_quality: float = param(0.6, type=float, ge=0.0, lt=1.0,
                                   doc='"ale": remesh the surface (a new conformal chart of the current shape, the state '
                                       'moved onto it: solvers/remesh.py) once the deformed elements\' least quality '

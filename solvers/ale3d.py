@@ -137,6 +137,7 @@ from weakforms import collar as collar_band
 from weakforms import helfrich as hf
 
 __all__ = ["SpatialCollar", "MidEdgeRule", "RingRule", "AleShellModel", "SlavedMeshEquation", "STABILITY_TANGENTS",
+           "turn_towards",
            "MESH_EQUATIONS", "TENSIONS", "mesh_energy_density"]
 
 #: the tangents of :meth:`AleShellModel.stability` (module docstring, "Stability")
@@ -204,6 +205,23 @@ def mesh_energy_density(kind: str, x, xi, stretch=None, length: float = 20.0, di
     if kind == "normal":
         return 0.5 * (math.pi / cell_size) ** 2 * ufl.dot(displacement, displacement) * reference_density
     raise ValueError(f"unknown mesh equation {kind!r}; one of {MESH_EQUATIONS}")
+
+
+def turn_towards(n: np.ndarray, x: np.ndarray, anchors: np.ndarray, length: float, target) -> None:
+    """N̂ ∝ (1 − w) n + w t near a set of points: w = exp(−(d/ℓ)²), d the distance (nm) from each node at
+    ``x`` (nodes × 3) to the nearest of ``anchors`` (all processes' points × 3), ℓ = ``length``;
+    t = ``target(nearest)``, unit per node (``nearest``: the index of each node's nearest anchor), turned to
+    the side of n. ``n`` (nodes × 3, unit) changed in place; nothing when there are no anchors."""
+    if not len(anchors) or length <= 0.0:
+        return
+    from scipy.spatial import cKDTree
+
+    distance, nearest = cKDTree(anchors).query(x)
+    t = target(nearest)
+    t *= np.where(np.einsum("ij,ij->i", t, n) < 0.0, -1.0, 1.0)[:, None]
+    weight = np.exp(-(distance / length) ** 2)[:, None]
+    turned = (1.0 - weight) * n + weight * t
+    n[:] = turned / np.linalg.norm(turned, axis=1)[:, None]
 
 
 def _global_nodes(V) -> np.ndarray:
@@ -274,7 +292,10 @@ class MidEdgeRule:
         self.ends = np.array([edge[m] for m in mids], dtype=np.int64).reshape(-1, 2)
         self.owned, self.fixed = owned, fixed
         self.global_index = _global_nodes(V)
-        self.end_free = np.array([[e not in fixed for e in pair] for pair in self.ends], dtype=bool).reshape(-1, 2)
+        # the free components of each end vertex (a vertex of the cap's pole hole has z free: its column counts)
+        free_dofs = np.ones(3 * (index_map.size_local + index_map.num_ghosts), dtype=bool)
+        free_dofs[np.asarray(fixed_dofs, dtype=np.int64)] = False
+        self.end_free = free_dofs.reshape(-1, 3)[self.ends.reshape(-1)].reshape(-1, 2, 3)
 
     def _projectors(self):
         n = self.N.x.array.reshape(-1, 3)[self.mids]
@@ -291,7 +312,8 @@ class MidEdgeRule:
         rows[self.mids] += force
 
     def add_jacobian(self, A):
-        """A ← A + ∂(k_e (I − N̂N̂ᵀ) d)/∂x: k_e P on the node's block, −k_e P/2 on each free vertex's."""
+        """A ← A + ∂(k_e (I − N̂N̂ᵀ) d)/∂x: k_e P on the node's block, −k_e P/2 on each vertex's free components
+        (the Dirichlet columns stay empty, as the assembled forms leave them)."""
         if self.stiffness == 0.0:
             return
         blocks = self.stiffness * self._projectors()
@@ -300,8 +322,8 @@ class MidEdgeRule:
             rows = 3 * self.global_index[m] + comp
             A.setValues(rows, rows, p.ravel(), addv=PETSc.InsertMode.ADD_VALUES)
             for v, free in ((a, free_a), (b, free_b)):
-                if free:
-                    A.setValues(rows, 3 * self.global_index[v] + comp, (-0.5 * p).ravel(),
+                if free.any():
+                    A.setValues(rows, 3 * self.global_index[v] + comp[free], (-0.5 * p[:, free]).ravel(),
                                 addv=PETSc.InsertMode.ADD_VALUES)
         A.assemble()
 
@@ -351,7 +373,7 @@ class SlavedMeshEquation:
         for m, ends, free, p in zip(rule.mids, rule.ends, rule.end_free, rule._projectors()):
             cols = 3 * rule.global_index[m] + comp
             for v, is_free in zip(ends, free):
-                if is_free:
+                if is_free.all():     # a vertex with a component fixed (the pole hole's) has physics rows only
                     R.setValues(3 * rule.global_index[v] + comp, cols, (0.5 * p).ravel(),
                                 addv=PETSc.InsertMode.ADD_VALUES)
         R.assemble()
@@ -444,7 +466,9 @@ class AleShellModel(ShellModel):
     k_r (pN/nm) the collar ring's to :class:`RingRule`; ``stability_tangent`` "reduced" or "penalty"
     (:meth:`stability`); ``slaved_midedges`` (:class:`SlavedMeshEquation`) and ``mesh_equation``
     (:func:`mesh_energy_density`; ``mesh_length`` ℓ, nm, scales its stretch a = 1 + β(r/ℓ)²) as the
-    module docstring says.
+    module docstring says; ``pole_blend`` (nm) turns N̂ towards the free direction of a partly fixed edge
+    (the cap's pole hole) near it (:meth:`_free_direction_at_partial_nodes`), ``ring_blend`` (nm) towards the
+    horizontal near the collar ring (:meth:`_horizontal_near_ring`).
     The collar dict's ``position`` is the band's height z_c (nm).
     """
 
@@ -453,7 +477,7 @@ class AleShellModel(ShellModel):
                  midedge_stiffness: float = 100.0, stability_tangent: str = "reduced",
                  ring_stiffness: float = RING_STIFFNESS,
                  slaved_midedges: bool = False, mesh_equation: str = "harmonic", mesh_length: float = 20.0,
-                 tension: str = "reservoir"):
+                 tension: str = "reservoir", pole_blend: float = 0.0, ring_blend: float = 0.0):
         if tension not in TENSIONS:
             raise ValueError(f"tension must be one of {TENSIONS}, got {tension!r}")
         self.tension_mode = tension
@@ -471,6 +495,8 @@ class AleShellModel(ShellModel):
         self._mesh_stiffness = float(mesh_stiffness)
         self._midedge_stiffness = float(midedge_stiffness)
         self._ring_stiffness = float(ring_stiffness)
+        self._pole_blend = float(pole_blend)
+        self._ring_blend = float(ring_blend)
         self._tangential_stiffness = float(tangential_stiffness)
         #: the Jacobian and the stability Hessian compiled whole (1) or in component blocks (3, 9):
         #: solvers/split_forms.py (a short cold compile, a longer assembly)
@@ -480,7 +506,8 @@ class AleShellModel(ShellModel):
                            mesh_stiffness=mesh_stiffness, tangential_stiffness=tangential_stiffness,
                            midedge_stiffness=midedge_stiffness, stability_tangent=stability_tangent,
                            ring_stiffness=ring_stiffness, slaved_midedges=slaved_midedges,
-                           mesh_equation=mesh_equation, mesh_length=mesh_length, tension=tension)
+                           mesh_equation=mesh_equation, mesh_length=mesh_length, tension=tension,
+                           pole_blend=pole_blend, ring_blend=ring_blend)
         super().__init__(chart, embedding, coordinate, membrane, fem_options, edges, collar, comm=comm)
         # no shear stabilisation to relax; the passes of equilibrate() move N̂ instead (module docstring,
         # "Normal passes"): fem.normal_passes, until the response changes by less than fem.normal_rtol
@@ -687,31 +714,69 @@ class AleShellModel(ShellModel):
         self.N.x.scatter_forward()
         n = self.N.x.array.reshape(-1, 3)
         n /= np.linalg.norm(n, axis=1)[:, None]
+        self._horizontal_near_ring(n)
         self._free_direction_at_partial_nodes(n)
         self._update_stretch()
 
     def _free_direction_at_partial_nodes(self, n):
         """At the nodes that an edge condition fixes in some components only (the cap's pole hole: x and y),
-        N̂ becomes the unit vector of the free ones (there: ±e_z), so that the free rows are the physics alone.
+        N̂ becomes the unit vector of the free ones (there: ±e_z), so that the free rows are the physics alone;
+        within ``pole_blend`` ℓ of them it turns towards that direction, N̂ ∝ (1 − w) n + w f with
+        w = exp(−(d/ℓ)²), d the distance (nm, current surface) to the nearest such node and f its free direction.
 
-        Why: a node's rows are the physics along N̂ plus the mesh equation across it, and the Dirichlet rows
-        replace only the fixed components. With N̂ the surface normal, 2.9° from the vertical at the cap's
-        1 nm pole hole, the free z row would hold 5 % of the mesh equation's meridional force there, a force
-        the membrane does not feel. Measured on the quick cap (4/1 nm): its effect is small (unpinched collar
-        radius 17.3280 → 17.3254 nm against the exact 17.3205; with the "normal" mesh equation, the line load
-        after 0.25 nm of constriction +4.38 % → +3.74 % from the twin's at the same constriction); it is not
-        what keeps the 3D cap off its twin (benchmarks/neck3d_cap.md).
-        ``n``: the nodal array of N̂ (local nodes × 3), changed in place."""
+        Why the free direction at the hole: a node's rows are the physics along N̂ plus the mesh equation across
+        it, and the Dirichlet rows replace only the fixed components. With N̂ the surface normal, 2.9° from the
+        vertical at the cap's 1 nm pole hole, the free z row would hold 5 % of the mesh equation's meridional
+        force there, a force the membrane does not feel. Measured on the quick cap (4/1 nm): unpinched collar
+        radius 17.3280 → 17.3254 nm against the exact 17.3205.
+
+        Why the blend: a squeezed cap's pole rises (0.35 nm in the first 0.125 nm of constriction, a
+        translation of the polar region). Moved along the normal, a node at r rises and moves out by r/R of
+        that (the sphere's normal is radial), the hole's nodes only rise, and the first ring of elements,
+        0.1–0.26 nm wide, takes the difference as a 14 % radial strain in one step. Measured on the quick cap
+        (3451 cells, k_r = 1e4): without the blend the first 0.125 nm step diverged (the second Newton
+        update moved the first ring's nodes 87 nm sideways; MUMPS then failed on a matrix that was not
+        finite), a 0.0625 nm step took 6 iterations; with ℓ = 1.5, 3, 6 nm the 0.125 nm step converges in
+        3 (quadratically) and the line load there is 0.44912, 0.44916, 0.44920 pN/nm: N̂ only has to be
+        transversal, and ℓ changes the load by 2e-4 over a factor of 4. ``n``: the nodal array of N̂ (local
+        nodes × 3), changed in place. Collective when ``pole_blend`` > 0."""
         if self._partial_nodes is None:
             fixed = np.zeros(n.shape, dtype=bool)
             fixed.reshape(-1)[np.asarray(self.fixed_dofs, dtype=np.int64)] = True
             count = fixed.sum(axis=1)
             nodes = np.nonzero((count > 0) & (count < 3))[0]
             self._partial_nodes, self._partial_free = nodes, ~fixed[nodes]
-        if not len(self._partial_nodes):
+        free = n[self._partial_nodes] * self._partial_free
+        free /= np.linalg.norm(free, axis=1)[:, None]
+        if self._pole_blend > 0.0:
+            x = (self.X0.x.array + self.w.x.array).reshape(-1, 3)
+            points = np.concatenate(self.comm.allgather(x[self._partial_nodes]))
+            directions = np.concatenate(self.comm.allgather(free))
+            turn_towards(n, x, points, self._pole_blend, lambda nearest: directions[nearest].copy())
+        n[self._partial_nodes] = free
+
+    def _horizontal_near_ring(self, n):
+        """Within ``ring_blend`` ℓ of the collar ring N̂ turns to the horizontal part of the normal
+        (:func:`turn_towards`), the direction in which the ring, held at z_c by :class:`RingRule`, moves.
+
+        Why: where the surface slopes at the collar (the cap: n 30° from the horizontal at z_c = 10 nm)
+        the ring slides in along z = z_c while its neighbours move along the normal, by half as much
+        downwards again; the row of elements beside the ring takes the difference. Measured on the quick
+        cap (4/1 nm): its least element quality, 0.84 there unpinched, fell to 0.46 after 0.7 nm of
+        constriction and the next step failed. On the tube's centre the normal is horizontal at the
+        collar: nothing changes. ``n``: the nodal array of N̂ (local nodes × 3), changed in place;
+        collective."""
+        if self._ring_blend <= 0.0:
             return
-        m = n[self._partial_nodes] * self._partial_free
-        n[self._partial_nodes] = m / np.linalg.norm(m, axis=1)[:, None]
+        x = (self.X0.x.array + self.w.x.array).reshape(-1, 3)
+        ring = np.concatenate(self.comm.allgather(x[self._ring_nodes]))
+        horizontal = n.copy()
+        horizontal[:, 2] = 0.0
+        length = np.linalg.norm(horizontal, axis=1)
+        flat = length < 0.1                      # a nearly horizontal surface: keep its normal
+        horizontal[flat] = n[flat]
+        horizontal[~flat] /= length[~flat, None]
+        turn_towards(n, x, ring, self._ring_blend, lambda nearest: horizontal.copy())
 
     def _step_state(self):
         """The splitting field N̂ (saved and restored with the state)."""

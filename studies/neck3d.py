@@ -163,7 +163,8 @@ def build_model(cfg, comm=None):
                                     ring_stiffness=cfg.fem.ring_stiffness,
                                     stability_tangent=cfg.fem.ale_stability,
                                     slaved_midedges=cfg.fem.slaved_midedges, mesh_equation=cfg.fem.mesh_equation,
-                                    mesh_length=g.radius, tension=g.tension)
+                                    mesh_length=g.radius, tension=g.tension, pole_blend=cfg.fem.pole_blend,
+                                    ring_blend=cfg.fem.ring_blend)
         if cfg.study.case != "tube":        # a flaring surface: the neck as the axisymmetric model finds it
             model.pinch_measure = "parallels"
         return model

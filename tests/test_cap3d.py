@@ -22,15 +22,21 @@ from constrict.config import load_config
 CONFIG = Path(__file__).resolve().parents[1] / "benchmarks" / "neck3d_cap_quick.toml"
 
 
-def test_unpinched_3d_cap_is_the_hemisphere():
+@pytest.fixture(scope="module")
+def unpinched():
+    """(config, model, its first solve) of the quick cap at zero collar load."""
     from studies import neck3d
 
     cfg = load_config(CONFIG)
     model = neck3d.build_model(cfg)
+    return cfg, model, model.solve_at(0.0)
+
+
+def test_unpinched_3d_cap_is_the_hemisphere(unpinched):
+    cfg, model, first = unpinched
     g = cfg.geometry        # the reference area: the spherical zone's from the rim to the hole (measured −6.5e-6)
     zone = 2 * math.pi * g.radius * math.sqrt(g.radius ** 2 - g.hole_radius ** 2)
     assert model.reference_area == pytest.approx(zone, rel=2e-5)
-    first = model.solve_at(0.0)
     assert first.converged, first.reason_name
     assert model.residual_norm() < cfg.fem.newton_atol
     rec = model.record()
@@ -39,3 +45,31 @@ def test_unpinched_3d_cap_is_the_hemisphere():
     assert abs(rec["tension_pN_per_nm"]) < 0.004                  # exact 0; the discrete 0.0010
     assert max(rec[f"mode{n}_amplitude"] for n in range(1, 7)) < 2e-4
     assert abs(rec["area_error"]) < 1e-10                         # the area constraint holds
+
+
+def test_first_step_converges_with_the_pole_rising_as_a_translation(unpinched):
+    """The first 0.125 nm of constriction (the config's first step) in one Newton solve of at most 4
+    iterations, its line load within the issue's quick-mesh 2 % of the twin's at the same constriction.
+    The pole rises 0.35 nm in that step; before N̂ turned to e_z near the pole hole (``fem.pole_blend``,
+    solvers/ale3d.py) the rise strained the first ring of elements and the step diverged (measured: MUMPS
+    failed on a Jacobian that was not finite; the run then halved the step)."""
+    from studies.neck3d import AxisymTwin
+
+    cfg, model, first = unpinched
+    assert first.converged, first.reason_name
+    r0 = model.ring_radius()
+    snapshot = model.save()
+    model.set_control("radius")
+    try:
+        step = model.solve_at(r0 - cfg.control.initial_step)
+        assert step.converged, step.reason_name
+        assert step.iterations <= 4
+        rec = model.record()
+    finally:
+        model.set_control("pressure")
+        model.restore(snapshot)
+    twin = AxisymTwin.traced(cfg, radius_min=16.0, points=20)
+    unpinched_twin = twin.states[0].collar_radius
+    same_constriction = twin.line_load(unpinched_twin - cfg.control.initial_step)
+    assert rec["line_load_pN_per_nm"] == pytest.approx(same_constriction, rel=0.02)
+    assert max(rec[f"mode{n}_amplitude"] for n in range(1, 7)) < 2e-4
