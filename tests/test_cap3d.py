@@ -73,3 +73,52 @@ def test_first_step_converges_with_the_pole_rising_as_a_translation(unpinched):
     same_constriction = twin.line_load(unpinched_twin - cfg.control.initial_step)
     assert rec["line_load_pN_per_nm"] == pytest.approx(same_constriction, rel=0.02)
     assert max(rec[f"mode{n}_amplitude"] for n in range(1, 7)) < 2e-4
+
+
+def test_jacobian_is_the_residuals_derivative_at_the_pole():
+    """The Newton Jacobian against central differences of the residual, for a random motion of the free
+    (z) components of the nodes within 1.5 nm of the axis, with N̂ the plain normal there
+    (``fem.pole_blend = 0``: the mid-edge rule's rows then couple to the hole's z most). Measured: a
+    relative difference 1.7e-6 while the mid-edge rule's Jacobian left out the hole vertices' free z columns,
+    2.7e-9 with them (the central difference's own error is of that order elsewhere)."""
+    import numpy as np
+    from petsc4py import PETSc
+
+    from constrict import compat
+    from studies import neck3d
+
+    cfg = load_config(CONFIG, overrides=["fem.pole_blend=0"])
+    model = neck3d.build_model(cfg)
+    assert model.solve_at(0.0).converged
+    newton = model.newton
+    x = compat.petsc_vec(model.w)
+    x0 = x.copy()
+
+    def residual(at):
+        at.copy(x)
+        x.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
+        b = newton.vector.duplicate()
+        newton._assemble_residual(newton.snes, x, b)
+        return b
+
+    newton._assemble_jacobian(newton.snes, x0, newton.matrix, newton.matrix)
+    positions = model.positions()
+    near = np.nonzero(np.hypot(positions[:, 0], positions[:, 1]) < 1.5)[0]
+    v = x0.duplicate()
+    v.set(0.0)
+    values = np.zeros(len(v.array))
+    values[3 * near + 2] = np.random.default_rng(1).standard_normal(len(near))
+    values[np.asarray(model.fixed_dofs)] = 0.0
+    v.array[:] = values
+    jv = v.duplicate()
+    newton.matrix.mult(v, jv)
+    eps = 1e-6
+    plus, minus = x0.copy(), x0.copy()
+    plus.axpy(eps, v)
+    minus.axpy(-eps, v)
+    difference = (residual(plus).array - residual(minus).array) / (2 * eps)
+    x0.copy(x)
+    x.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
+    relative = np.linalg.norm(difference - jv.array) / np.linalg.norm(jv.array)
+    print(f"relative difference {relative:.2e}")
+    assert relative < 1e-7
