@@ -739,16 +739,17 @@ class AleShellModel(ShellModel):
         finite), a 0.0625 nm step took 6 iterations; with ℓ = 1.5, 3, 6 nm the 0.125 nm step converges in
         3 (quadratically) and the line load there is 0.44912, 0.44916, 0.44920 pN/nm: N̂ only has to be
         transversal, and ℓ changes the load by 2e-4 over a factor of 4. ``n``: the nodal array of N̂ (local
-        nodes × 3), changed in place. Collective when ``pole_blend`` > 0."""
+        nodes × 3), changed in place. Collective."""
         if self._partial_nodes is None:
             fixed = np.zeros(n.shape, dtype=bool)
             fixed.reshape(-1)[np.asarray(self.fixed_dofs, dtype=np.int64)] = True
             count = fixed.sum(axis=1)
             nodes = np.nonzero((count > 0) & (count < 3))[0]
             self._partial_nodes, self._partial_free = nodes, ~fixed[nodes]
+            self._partial_count = self.comm.allreduce(len(nodes))
         free = n[self._partial_nodes] * self._partial_free
         free /= np.linalg.norm(free, axis=1)[:, None]
-        if self._pole_blend > 0.0:
+        if self._pole_blend > 0.0 and self._partial_count:
             x = (self.X0.x.array + self.w.x.array).reshape(-1, 3)
             points = np.concatenate(self.comm.allgather(x[self._partial_nodes]))
             directions = np.concatenate(self.comm.allgather(free))

@@ -122,3 +122,24 @@ def test_jacobian_is_the_residuals_derivative_at_the_pole():
     relative = np.linalg.norm(difference - jv.array) / np.linalg.norm(jv.array)
     print(f"relative difference {relative:.2e}")
     assert relative < 1e-7
+
+
+def test_turn_towards_blends_by_distance_and_keeps_the_side():
+    """solvers.ale3d.turn_towards: at an anchor N̂ is the target (turned to n's side), far away n itself,
+    at d = ℓ the normalised (1 − 1/e) n + (1/e) t."""
+    import numpy as np
+
+    from solvers.ale3d import turn_towards
+
+    n = np.tile([1.0, 0.0, 0.0], (3, 1))
+    x = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 2.0], [0.0, 0.0, 100.0]])
+    target = np.array([[-1.0, 0.0, 1.0]]) / math.sqrt(2.0)      # on the other side of n: turned
+    turn_towards(n, x, np.zeros((1, 3)), 2.0, lambda nearest: target[nearest].copy())
+    assert n[0] == pytest.approx([math.sqrt(0.5), 0.0, -math.sqrt(0.5)])
+    w = math.exp(-1.0)
+    expected = np.array([1.0 - w + w * math.sqrt(0.5), 0.0, -w * math.sqrt(0.5)])
+    assert n[1] == pytest.approx(expected / np.linalg.norm(expected))
+    assert n[2] == pytest.approx([1.0, 0.0, 0.0], abs=1e-12)
+    before = n.copy()
+    turn_towards(n, x, np.zeros((0, 3)), 2.0, lambda nearest: target[nearest].copy())
+    assert np.array_equal(n, before)                              # no anchors: unchanged
