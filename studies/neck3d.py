@@ -317,7 +317,7 @@ def run(cfg, run) -> dict:
                  cfg.study.case, m.kappa, m.sigma, cfg.collar.height, cfg.collar.direction, k.mode)
     if cfg.study.case == "cap":
         run.log.warning("the 3D cap is checked against its twin on the quick mesh only, to a collar radius of "
-                        "13.4 nm, through one remesh (benchmarks/neck3d_cap.md)")
+                        "13.3 nm, through one remesh (benchmarks/neck3d_cap.md)")
     axisym_rows, axisym_stop, axisym_states = (_trace_axisym(cfg, run) if cfg.study.compare_axisym
                                                else ([], "not run", []))
     twin = AxisymTwin(axisym_setup(cfg), axisym_states, k.axisym_tol)
