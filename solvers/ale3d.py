@@ -763,9 +763,9 @@ class AleShellModel(ShellModel):
         Why: where the surface slopes at the collar (the cap: n 30° from the horizontal at z_c = 10 nm)
         the ring slides in along z = z_c while its neighbours move along the normal, by half as much
         downwards again; the row of elements beside the ring takes the difference. Measured on the quick
-        cap (4/1 nm): its least element quality, 0.84 there unpinched, fell to 0.46 after 0.7 nm of
-        constriction and the next step failed. On the tube's centre the normal is horizontal at the
-        collar: nothing changes. ``n``: the nodal array of N̂ (local nodes × 3), changed in place;
+        cap (4/1 nm): its least element quality there, 0.73 after 0.125 nm of constriction, fell to 0.46
+        after 0.7 nm and the next step failed; with ℓ = 3 nm it is 0.69 after 0.9 nm. On the tube the
+        normal is horizontal at the ring itself (by symmetry), not beside it once a neck forms. ``n``: the nodal array of N̂ (local nodes × 3), changed in place;
         collective."""
         if self._ring_blend <= 0.0:
             return
