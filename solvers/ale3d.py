@@ -312,8 +312,8 @@ class MidEdgeRule:
         rows[self.mids] += force
 
     def add_jacobian(self, A):
-        """A ← A + ∂(k_e (I − N̂N̂ᵀ) d)/∂x: k_e P on the node's block, −k_e P/2 on each vertex's free components
-        (the Dirichlet columns stay empty, as the assembled forms leave them)."""
+        """A ← A + ∂(k_e (I − N̂N̂ᵀ) d)/∂x: k_e P on the node's block, −k_e P/2 on each vertex's free
+        components (the Dirichlet columns stay empty, as the assembled forms leave them)."""
         if self.stiffness == 0.0:
             return
         blocks = self.stiffness * self._projectors()
@@ -765,8 +765,8 @@ class AleShellModel(ShellModel):
         downwards again; the row of elements beside the ring takes the difference. Measured on the quick
         cap (4/1 nm): its least element quality there, 0.73 after 0.125 nm of constriction, fell to 0.46
         after 0.7 nm and the next step failed; with ℓ = 3 nm it is 0.69 after 0.9 nm. On the tube the
-        normal is horizontal at the ring itself (by symmetry), not beside it once a neck forms. ``n``: the nodal array of N̂ (local nodes × 3), changed in place;
-        collective."""
+        normal is horizontal at the ring itself (by symmetry), not beside it once a neck forms.
+        ``n``: the nodal array of N̂ (local nodes × 3), changed in place; collective."""
         if self._ring_blend <= 0.0:
             return
         x = (self.X0.x.array + self.w.x.array).reshape(-1, 3)
