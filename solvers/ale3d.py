@@ -750,7 +750,7 @@ class AleShellModel(ShellModel):
         free = n[self._partial_nodes] * self._partial_free
         free /= np.linalg.norm(free, axis=1)[:, None]
         if self._pole_blend > 0.0 and self._partial_count:
-            x = (self.X0.x.array + self.w.x.array).reshape(-1, 3)
+            x = self.positions()
             points = np.concatenate(self.comm.allgather(x[self._partial_nodes]))
             directions = np.concatenate(self.comm.allgather(free))
             turn_towards(n, x, points, self._pole_blend, lambda nearest: directions[nearest].copy())
@@ -769,7 +769,7 @@ class AleShellModel(ShellModel):
         ``n``: the nodal array of N̂ (local nodes × 3), changed in place; collective."""
         if self._ring_blend <= 0.0:
             return
-        x = (self.X0.x.array + self.w.x.array).reshape(-1, 3)
+        x = self.positions()
         ring = np.concatenate(self.comm.allgather(x[self._ring_nodes]))
         horizontal = n.copy()
         horizontal[:, 2] = 0.0

@@ -4,8 +4,9 @@ The hemisphere R = 20 nm on a clamped rim (z = 0), its pole a 1 nm hole held on 
 held and free to rise, area fixed (``benchmarks/neck3d_cap_quick.toml``, 4 nm, 1 nm at the collar ring at
 z = 10 nm, at most 2πr/24 near the pole, the edge nodes on their circles: ``fem.exact_edges``). The
 unpinched state must be the discrete equilibrium of the revolved exact hemisphere: Λ = 0 and a collar
-radius √(R² − z_c²) = 17.3205 nm up to the discretisation. Measured (Debian 12): converged at |F| = 3e-8
-pN, collar radius 17.32089 nm (+2.2e-5), Λ = 0.0010 pN/nm, the ring's azimuthal amplitudes below 4e-5.
+radius √(R² − z_c²) = 17.3205 nm up to the discretisation. Measured (Debian 12; k_r = 1e4, the pole's and
+the ring's blends of the config): converged at |F| = 1.3e-10 pN, collar radius 17.32098 nm (+2.7e-5),
+Λ = −1.3e-4 pN/nm, the ring's azimuthal amplitudes below 7e-5 (n = 1: 6.8e-5).
 The reference area is the zone's to −6.5e-6. Without the edge nodes on their circles it was 0.217 %
 short and the fixed-area cap answered with a bulge: collar radius 17.3254 nm (+2.8e-4), Λ = 0.0073 pN/nm,
 n = 1 amplitude 2.2e-4.
