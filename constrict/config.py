@@ -699,7 +699,7 @@ class Neck3dFemSection:
                                doc="0: gmsh meshes the whole chart; N >= 3: the chart mesh is N turned copies of one "
                                    "sector, so the discrete problem keeps the tube's N-fold symmetry and a round "
                                    "state stays round (no imperfection from the mesh: a bifurcation is a clean one); "
-                                   "a remesh builds a mesh without it")
+                                   "every remesh builds its mesh the same way")
     penalty_alpha: float = param(8.0, type=float, gt=0.0, le=1e3, doc="C0 interior-penalty α")
     formulation: str = param("lagrangian", type=str, choices=("lagrangian", "ale"),
                              doc='"lagrangian": the mesh is the material (area multiplier λ, shear '

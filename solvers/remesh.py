@@ -96,16 +96,19 @@ def around_capped_size(profile, size, elements_around: int):
     return capped
 
 
-def conformal_chart(profile, s_ring: float, size, elements_around: int, comm):
+def conformal_chart(profile, s_ring: float, size, elements_around: int, comm, symmetry: int = 0):
     """The conformal chart of a revolved ``profile`` (:class:`geometry.surfaces.RevolvedProfile`): the
     annulus 1 ≤ ρ ≤ exp(∫ds/r) with a ring at the chart radius of the collar's arc length ``s_ring``
     (:func:`geometry.charts.ring_annulus_chart`), meshed for the 3D element size
     :func:`around_capped_size` of ``size(s)`` (nm), so the neck keeps ``elements_around`` elements around
-    as it narrows. gmsh's inputs are rounded (:func:`_rounded`). Collective on ``comm``."""
+    as it narrows; ``symmetry`` N ≥ 3: N turned copies of one sector's mesh (as the first mesh's
+    ``fem.mesh_symmetry``, so a round state stays exactly round across remeshes). gmsh's inputs are
+    rounded (:func:`_rounded`). Collective on ``comm``."""
     chart_size = profile.chart_size(around_capped_size(profile, size, elements_around))
     return charts.ring_annulus_chart(1.0, _rounded(profile.outer_chart_radius, 10),
                                      lambda rho: _rounded(float(chart_size(rho)), 4),
-                                     rings=[_rounded(float(profile.chart_radius(s_ring)), 10)], comm=comm)
+                                     rings=[_rounded(float(profile.chart_radius(s_ring)), 10)], comm=comm,
+                                     symmetry=symmetry)
 
 
 def state_profile(state) -> surfaces.RevolvedProfile:
@@ -118,12 +121,14 @@ def state_profile(state) -> surfaces.RevolvedProfile:
     return surfaces.RevolvedProfile(s, r, z)
 
 
-def model_on_profile(model, profile, s_ring: float, size, elements_around: int, embedding=None, **changes):
+def model_on_profile(model, profile, s_ring: float, size, elements_around: int, embedding=None, symmetry: int = 0,
+                     **changes):
     """``model`` (:class:`solvers.ale3d.AleShellModel`) rebuilt on the :func:`conformal_chart` of ``profile``
     (``size(s)``, ``elements_around`` as there; the collar ring at arc length ``s_ring``), its reference X0
     ``embedding`` (default: the profile revolved), the mid-edge nodes placed (:func:`place_midedge_nodes`);
+    ``symmetry`` as :func:`conformal_chart`;
     ``changes`` as :meth:`solvers.ale3d.AleShellModel.rebuilt`. Unloaded and unsolved; collective."""
-    chart = conformal_chart(profile, s_ring, size, elements_around, model.comm)
+    chart = conformal_chart(profile, s_ring, size, elements_around, model.comm, symmetry)
     embedding = profile.embedding() if embedding is None else embedding
 
     def height(x):
@@ -182,12 +187,13 @@ def place_midedge_nodes(model, embedding, iterations: int = 4) -> float:
     return model.comm.allreduce(correction, op=MPI.MAX)
 
 
-def remesh(model, size, elements_around: int, transfer: str = "field", **changes):
+def remesh(model, size, elements_around: int, transfer: str = "field", symmetry: int = 0, **changes):
     """A new :class:`solvers.ale3d.AleShellModel` on a conformal chart of ``model``'s current surface,
     its state moved there (module docstring); collective. Returns (new model, :class:`Meridian`).
 
     ``size(d)``: the 3D element size (nm) at meridian arc length d (nm) from the collar ring;
-    ``elements_around``: the least number of elements around the neck (h ≤ 2π r/n); ``changes``: model
+    ``elements_around``: the least number of elements around the neck (h ≤ 2π r/n); ``symmetry``: the new
+    chart's sectors (:func:`conformal_chart`; 0: none); ``changes``: model
     options the new model takes otherwise (:meth:`solvers.ale3d.AleShellModel.rebuilt`).
     The new model carries the old one's load (collar pressure, tension, control, target radius) and its
     reference collar radius and area (so constriction and area change stay measured from the start);
@@ -208,7 +214,7 @@ def remesh(model, size, elements_around: int, transfer: str = "field", **changes
         return field(np.stack([x[0] * scale, x[1] * scale], axis=1)).T
 
     new = model_on_profile(model, profile, s_ring, lambda s: size(np.abs(s - s_ring)), elements_around,
-                           embed if transfer == "field" else None, **changes)
+                           embed if transfer == "field" else None, symmetry, **changes)
     new.set_control(model.control)
     new.collar.update(float(model.collar.pressure.value))
     new.tension.value = float(model.tension.value)

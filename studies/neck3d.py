@@ -562,7 +562,7 @@ def _trace_path(cfg, run, model, first_iterations: int, r0: float, follow: str, 
                                            reference)
 
         path = RemeshingPath(model, lambda current: remesh(current, size, f.neck_elements_around, f.remesh_transfer,
-                                                           slaved_midedges=f.remesh_slaved_midedges,
+                                                           f.mesh_symmetry, slaved_midedges=f.remesh_slaved_midedges,
                                                            mesh_equation=f.remesh_mesh_equation)[0],
                              needs_remesh, on_remesh)
         steps = path.steps(start_value, stop_value, rules, after_step=after_step,

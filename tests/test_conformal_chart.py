@@ -44,25 +44,41 @@ def test_conformal_chart_meshes_the_surface_at_the_requested_size(neck):
     assert abs(len(chart.facet_tags.find(charts.RING)) - around) <= 2
 
 
+def _turn_mismatch(chart, sectors: int) -> float:
+    """Largest distance from a chart node turned by 2π/sectors to its nearest node (0: the mesh is its own
+    turn by one sector)."""
+    from scipy.spatial import cKDTree
+
+    x = chart.mesh.geometry.x[:, :2]
+    c, s = math.cos(2 * math.pi / sectors), math.sin(2 * math.pi / sectors)
+    return float(cKDTree(x).query(x @ np.array([[c, s], [-s, c]]))[0].max())
+
+
+def test_conformal_chart_keeps_the_first_meshs_symmetry(neck):
+    """conformal_chart(symmetry = 8), the chart a remesh of an 8-fold symmetric run builds: the mesh is its
+    own turn by 2π/8 (measured 7e-14 in the chart, 7.1 without symmetry), so a round state stays round across the remesh; with
+    symmetry = 0 it is not (the check can fail)."""
+    def size(q):
+        return np.full_like(q, 2.0)
+
+    symmetric = remesh.conformal_chart(neck, 15.0, size, 32, MPI.COMM_SELF, symmetry=8)
+    assert _turn_mismatch(symmetric, 8) < 1e-10
+    assert len(symmetric.facet_tags.find(charts.RING)) % 8 == 0
+    assert _turn_mismatch(remesh.conformal_chart(neck, 15.0, size, 32, MPI.COMM_SELF), 8) > 1e-3
+
+
 @pytest.mark.parametrize("rotation", [0.0, 0.3])
 def test_symmetric_chart_is_its_own_turn_by_one_sector(rotation):
     """ring_annulus_chart(symmetry = 8): turning the mesh's nodes by 2π/8 about the origin gives the same
     nodes (to round-off; measured 8e-15), the edges are tagged as without symmetry (all INNER and OUTER
     facets on their circles, the ring's facets on the ring), and a ring facet count divisible by 8; the
     mesh gmsh makes of the whole annulus is not symmetric (the check can fail)."""
-    from scipy.spatial import cKDTree
-
     def size(rho):
         return 0.15 * max(1.0, rho) ** 0.5
 
-    def mismatch(chart, sectors):
-        x = chart.mesh.geometry.x[:, :2]
-        c, s = math.cos(2 * math.pi / sectors), math.sin(2 * math.pi / sectors)
-        return float(cKDTree(x).query(x @ np.array([[c, s], [-s, c]]))[0].max())
-
     comm = MPI.COMM_SELF
     chart = charts.ring_annulus_chart(1.0, 8.0, size, rings=[3.0], comm=comm, rotation=rotation, symmetry=8)
-    assert mismatch(chart, 8) < 1e-12
+    assert _turn_mismatch(chart, 8) < 1e-12
     from dolfinx import fem
 
     V = compat.lagrange_space(chart.mesh, 1)
@@ -74,4 +90,4 @@ def test_symmetric_chart_is_its_own_turn_by_one_sector(rotation):
         vertices = fem.locate_dofs_topological(V, 1, facets)
         assert np.allclose(np.hypot(x[vertices, 0], x[vertices, 1]), radius, atol=1e-9)
     whole = charts.ring_annulus_chart(1.0, 8.0, size, rings=[3.0], comm=comm)
-    assert mismatch(whole, 8) > 1e-3
+    assert _turn_mismatch(whole, 8) > 1e-3
