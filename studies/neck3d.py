@@ -316,8 +316,8 @@ def run(cfg, run) -> dict:
     run.log.info("3D neck (%s): κ = %g pN·nm, σ = %g pN/nm, collar %g nm %s, %s control",
                  cfg.study.case, m.kappa, m.sigma, cfg.collar.height, cfg.collar.direction, k.mode)
     if cfg.study.case == "cap":
-        run.log.warning("the 3D cap is checked against its twin on the quick mesh only, to a collar radius of "
-                        "13.3 nm, through one remesh (benchmarks/neck3d_cap.md)")
+        run.log.warning("the 3D cap is checked against its twin on the quick mesh only (its critical point on "
+                        "two meshes), to a collar radius of 12.5 nm (benchmarks/neck3d_cap.md)")
     axisym_rows, axisym_stop, axisym_states = (_trace_axisym(cfg, run) if cfg.study.compare_axisym
                                                else ([], "not run", []))
     twin = AxisymTwin(axisym_setup(cfg), axisym_states, k.axisym_tol)
@@ -544,10 +544,19 @@ def _trace_path(cfg, run, model, first_iterations: int, r0: float, follow: str, 
             return q < f.remesh_quality and q < 0.95 * fresh_quality[-1]
 
         def on_remesh(old, new):
-            nonlocal model, writer
+            nonlocal model, writer, last_stable
             model = new
             fresh_quality.append(new.element_quality()["min_element_quality"])
             info = path.remeshes[-1]
+            if k.stability:
+                # the remeshed state (the same collar radius, solved again) is the stable end of a bracket
+                # on the new mesh: else a verdict that changes in the step after a remesh has no bracket
+                # on one mesh, and the critical point is not located
+                here = probe()
+                last_stable = (new, info["load"], new.save(), here) if here.stable else None
+                run.log.info("remesh %d: the remeshed state is %s (lowest θ = %.3e pN/nm³, n = %d)",
+                             len(path.remeshes), "stable" if here.stable else "unstable", here.theta,
+                             here.mode["n"])
             # the same state at the same collar radius on both meshes (collective)
             info["internal_energy_jump_pNnm"] = jump = new.internal_energy() - old.internal_energy()
             energy_shift[0] += jump
