@@ -548,18 +548,18 @@ def _trace_path(cfg, run, model, first_iterations: int, r0: float, follow: str, 
             model = new
             fresh_quality.append(new.element_quality()["min_element_quality"])
             info = path.remeshes[-1]
+            # the same state at the same collar radius on both meshes (collective)
+            info["internal_energy_jump_pNnm"] = jump = new.internal_energy() - old.internal_energy()
+            energy_shift[0] += jump
             if k.stability:
-                # the remeshed state (the same collar radius, solved again) is the stable end of a bracket
-                # on the new mesh: else a verdict that changes in the step after a remesh has no bracket
-                # on one mesh, and the critical point is not located
+                # the remeshed state (the same collar radius, solved again; its record continued across the
+                # jump above) is the stable end of a bracket on the new mesh: else a verdict that changes in
+                # the step after a remesh has no bracket on one mesh, and the critical point is not located
                 here = probe()
                 last_stable = (new, info["load"], new.save(), here) if here.stable else None
                 run.log.info("remesh %d: the remeshed state is %s (lowest θ = %.3e pN/nm³, n = %d)",
                              len(path.remeshes), "stable" if here.stable else "unstable", here.theta,
                              here.mode["n"])
-            # the same state at the same collar radius on both meshes (collective)
-            info["internal_energy_jump_pNnm"] = jump = new.internal_energy() - old.internal_energy()
-            energy_shift[0] += jump
             run.log.info("remesh %d at collar radius %.4f nm (%s): %d -> %d dofs, Newton %d, %.1f s, quality %.3f, "
                          "internal energy %+.3f pN·nm", len(path.remeshes), info["load"], info["why"], info["old_dofs"],
                          info["dofs"], info["iterations"], info["time_s"], fresh_quality[-1], jump)
