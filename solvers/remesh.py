@@ -292,7 +292,7 @@ class RemeshingPath:
     """Natural-parameter continuation of a model that is remeshed on the way (physics-free).
 
     ``remesh(model)`` returns a new, unsolved model carrying the old one's load (:func:`remesh`);
-    ``needs_remesh(model)`` says after each converged step whether to remesh now (e.g. the element
+    ``needs_remesh(model)`` says after each converged step but the last whether to remesh now (e.g. the element
     quality fell below a bound). The new model is solved at the current load by :func:`settle`. A run
     of failed steps (:class:`solvers.continuation.ContinuationError`) also triggers a remesh, once per converged state: if the steps fail again from the fresh mesh, the
     error is raised. A new mesh must converge at the current load, else :class:`ContinuationError`
@@ -350,7 +350,8 @@ class RemeshingPath:
                     load, fresh, count = step.load, False, count + 1
                     rules = dataclasses.replace(rules, initial=step.step_size)
                     yield dataclasses.replace(step, index=count)
-                    if self._needs_remesh(self.model):
+                    at_stop = abs(stop - load) <= 1e-12 * max(1.0, abs(stop))     # natural_parameter's own end
+                    if not at_stop and self._needs_remesh(self.model):     # no remesh after the last step
                         break
                 else:
                     return

@@ -156,6 +156,22 @@ def test_remeshing_path_hands_the_hook_the_index_across_remeshes(monkeypatch):
     assert indices == seen == [1, 2, 3, 4]
 
 
+def test_remeshing_path_does_not_remesh_after_the_last_step(monkeypatch):
+    """A mesh that wants a remesh after every step is remeshed after each step but the last: the run is
+    over there, and a remesh that failed at the end (the buckled cap: benchmarks/neck3d_cap.md) would fail
+    a finished run."""
+    from solvers import remesh
+
+    class Toy(TwoBranches):
+        num_dofs = 1
+
+    monkeypatch.setattr(remesh, "settle", lambda new, load: new.solve_at(load))
+    path = remesh.RemeshingPath(Toy(), lambda old: Toy(), lambda model: True)
+    loads = [step.load for step in path.steps(0.0, 3.0, StepRules(1.0, 0.1, 1.0))]
+    assert loads == [1.0, 2.0, 3.0]
+    assert [info["load"] for info in path.remeshes] == [1.0, 2.0]
+
+
 def test_remeshing_path_passes_easy_iterations_on(monkeypatch):
     """A step grows (× 1.5) only after a solve of at most ``easy_iterations`` iterations, and RemeshingPath
     passes the bound on to natural_parameter (the ALE cap's solves take 6: at the default 4 its steps stay
