@@ -123,6 +123,12 @@ class Step:
     solve: object
 
 
+def reached(load: float, stop: float, direction: float = 1.0) -> bool:
+    """Whether a path going in ``direction`` (±1) has reached ``stop`` at ``load`` (to 1e-12 relative): the
+    end of :func:`natural_parameter`."""
+    return direction * (stop - load) <= 1e-12 * max(1.0, abs(stop))
+
+
 def natural_parameter(problem: SteppedProblem, start: float, stop: float, rules: StepRules,
                       easy_iterations: int = 4, after_step: Callable[[Step], bool] | None = None) -> Iterator[Step]:
     """Yield converged steps from ``start`` to exactly ``stop``.
@@ -142,7 +148,7 @@ def natural_parameter(problem: SteppedProblem, start: float, stop: float, rules:
     history: list[tuple[float, object]] = [(t, problem.save())]
     failures = 0
     index = 0
-    while direction * (stop - t) > 1e-12 * max(1.0, abs(stop)):
+    while not reached(t, stop, direction):
         dt = min(dt, abs(stop - t))
         t_new = t + direction * dt
         problem.predict(t_new, history)

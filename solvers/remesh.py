@@ -336,7 +336,7 @@ class RemeshingPath:
         whose ``after_step`` hook and ``easy_iterations`` it passes on (the hook acts on the current
         :attr:`model`)."""
         import dataclasses
-        from solvers.continuation import ContinuationError, natural_parameter
+        from solvers.continuation import ContinuationError, natural_parameter, reached
 
         load, count, fresh = start, 0, False
 
@@ -350,8 +350,8 @@ class RemeshingPath:
                     load, fresh, count = step.load, False, count + 1
                     rules = dataclasses.replace(rules, initial=step.step_size)
                     yield dataclasses.replace(step, index=count)
-                    at_stop = abs(stop - load) <= 1e-12 * max(1.0, abs(stop))     # natural_parameter's own end
-                    if not at_stop and self._needs_remesh(self.model):     # no remesh after the last step
+                    last = reached(load, stop, 1.0 if stop >= start else -1.0)
+                    if not last and self._needs_remesh(self.model):     # no remesh after the last step
                         break
                 else:
                     return

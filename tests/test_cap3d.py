@@ -1,4 +1,4 @@
-"""Issue #7, the cap in 3D (checked against its twin to 13.3 nm only: benchmarks/neck3d_cap.md): what holds.
+"""Issue #7, the cap in 3D (checked against its twin to 12.5 nm: benchmarks/neck3d_cap.md): what holds.
 
 The hemisphere R = 20 nm on a clamped rim (z = 0), its pole a 1 nm hole held on the axis with its normal
 held and free to rise, area fixed (``benchmarks/neck3d_cap_quick.toml``, 4 nm, 1 nm at the collar ring at
