@@ -671,8 +671,9 @@ class Neck3dControlSection:
                             "unstable is left along its most negative mode by viscous relaxation to a stable one of "
                             "the same collar radius, and the path goes on from there (the branch a slowly squeezed "
                             "neck takes; solvers/relaxation.py, leave_saddle; needs stability = true); \"both\": "
-                            "the round path, then the stable one from the same unpinched state, compared in "
-                            "summary.json stable_vs_round (needs stability = true)")
+                            "the round path, then the stable one from the round path's last stable state before its "
+                            "critical point (up to there the two are one continuation), compared in summary.json "
+                            "stable_vs_round (needs stability = true)")
     saddle_seed: float = param(0.2, type=float, units="nm", gt=0.0, le=5.0,
                                doc='follow = "stable": largest normal displacement of the unstable mode added to '
                                    "the saddle before the flow")

@@ -45,10 +45,12 @@ figures; with ``control.follow = "both"`` also the round path's ``series_3d_roun
 """
 from __future__ import annotations
 
+import dataclasses
 import json
 import logging
 import math
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 logger = logging.getLogger(__name__)
@@ -310,8 +312,10 @@ class AxisymTwin:
 def run(cfg, run) -> dict:
     """The 3D curve (and its axisymmetric twin); summary and figures from what was written. With
     ``control.follow = "both"`` the round path (``series_3d_round.csv``, fields ``neck3d_round``) is traced
-    first, then the stable one from the same unpinched state (``series_3d.csv``), and the summary compares
-    them at their common collar radii (:func:`compare_paths`)."""
+    first, then the stable one (``series_3d.csv``) from the round path's last stable state before its first
+    unstable one (:class:`Branch`: up to there the two are one continuation, whose rows, remeshes and critical
+    point the stable path takes over), and the summary compares them at their common collar radii
+    (:func:`compare_paths`)."""
     m, k = cfg.membrane, cfg.control
     run.log.info("3D neck (%s): κ = %g pN·nm, σ = %g pN/nm, collar %g nm %s, %s control",
                  cfg.study.case, m.kappa, m.sigma, cfg.collar.height, cfg.collar.direction, k.mode)
@@ -348,15 +352,20 @@ def run(cfg, run) -> dict:
     model.reference_ring_radius = r0
     unpinched = model.save()
     follows = ("round", "stable") if k.follow == "both" else (k.follow,)
-    paths = {}
+    paths, branch = {}, None
     for follow in follows:
         both = len(follows) > 1
-        model.restore(unpinched)
+        if branch is None:
+            model.restore(unpinched)
         if both:
-            run.log.info("the %s path", follow)
+            run.log.info("the %s path%s", follow, "" if branch is None else
+                         f", from the round path's last stable state before its critical point (collar radius "
+                         f"{branch.load:.4f} nm, step {branch.index})")
         paths[follow] = _trace_path(cfg, run, model, first.iterations, r0, follow, twin,
                                     key="3d_round" if both and follow == "round" else "3d",
-                                    name=f"{SERIES_NAME}_round" if both and follow == "round" else SERIES_NAME)
+                                    name=f"{SERIES_NAME}_round" if both and follow == "round" else SERIES_NAME,
+                                    branch=branch)
+        branch = paths[follow]["branch"]
     main = paths[follows[-1]]
     rows, last = main["rows"], main["rows"][-1]
     summary = {"case": cfg.study.case, "dofs": main["dofs"], "build_time_s": built,
@@ -377,6 +386,8 @@ def run(cfg, run) -> dict:
                                  "final_collar_radius_nm": rnd["rows"][-1]["collar_radius_nm"],
                                  "critical_points": rnd["criticals"], "remeshes": rnd["remeshes"],
                                  "stopped": rnd["stopped"]}
+        summary["stable_path_branched_at_collar_radius_nm"] = (rnd["branch"].load if rnd["branch"] is not None
+                                                               else None)
         summary["stable_vs_round"] = compare_paths(rnd["rows"], rows)
     if run.is_root:
         (run.path / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
@@ -398,22 +409,51 @@ def run(cfg, run) -> dict:
     return summary
 
 
-def _trace_path(cfg, run, model, first_iterations: int, r0: float, follow: str, twin, key: str, name: str) -> dict:
-    """One 3D path from the model's unpinched state (collar radius ``r0``, nm): the continuation of
-    ``control``, its steps checked (``control.stability``) and, with ``follow = "stable"``, its saddles left.
-    Writes ``series_<key>.csv`` and the field series ``<name>``; returns its rows, critical points, saddle
-    exits, remeshes, the stop (``error``: the ContinuationError, or None) and its wall time."""
+@dataclass
+class Branch:
+    """Where the stable path of ``control.follow = "both"`` leaves the round one: the round path's last stable
+    state before its first unstable one (``model`` and its ``snapshot`` at collar radius ``load``, nm, step
+    ``index``), the step size that led on to the unstable state, the round path's rows up to there (the
+    stable path's own: up to there the two are one continuation), the internal energy's jumps so far
+    (``energy_shift``, pN·nm), its ``remeshes`` and the element quality of each fresh mesh, and the critical
+    point the round path located next (None when it did not)."""
+
+    model: object
+    load: float
+    snapshot: object
+    index: int
+    step_size: float
+    rows: list
+    energy_shift: float
+    remeshes: list
+    fresh_quality: list
+    critical: dict | None = None
+
+
+def _trace_path(cfg, run, model, first_iterations: int, r0: float, follow: str, twin, key: str, name: str,
+                branch: Branch | None = None) -> dict:
+    """One 3D path from the model's unpinched state (collar radius ``r0``, nm), or from ``branch`` (the round
+    path's state where the stable path of ``follow = "both"`` leaves it; its model, rows, remeshes and
+    critical point carried on): the continuation of ``control``, its steps checked (``control.stability``)
+    and, with ``follow = "stable"``, its saddles left. Writes ``series_<key>.csv`` and the field series
+    ``<name>`` (from a branch: from the branch's state on); returns its rows, critical points, saddle exits,
+    remeshes, the stop (``error``: the ContinuationError, or None), its wall time and, for the round path of
+    ``follow = "both"``, the :class:`Branch` where the stable path leaves it (None if it stays stable)."""
     from constrict.fields import SurfaceSeries
     from solvers.continuation import ContinuationError, StepRules, natural_parameter
 
     k = cfg.control
     tag = f"{follow}: " if k.follow == "both" else ""
+    if branch is not None:
+        model = branch.model
+        model.restore(branch.snapshot)
     fields = run.fields_dir() if cfg.output.fields else None
     writer = None
     if fields is not None:
         reference = model.reference_surface()          # collective: gathered on rank 0
         if run.is_root:
-            writer = SurfaceSeries(fields, name, cfg.output.format, reference)
+            meshes = len(branch.remeshes) if branch is not None else 0
+            writer = SurfaceSeries(fields, f"{name}_mesh{meshes}" if meshes else name, cfg.output.format, reference)
     series = run.series(key)
 
     def measured() -> dict:
@@ -441,9 +481,15 @@ def _trace_path(cfg, run, model, first_iterations: int, r0: float, follow: str, 
 
     # stability = true: each step is checked by after_step (below), which locates the critical points
     # and, with follow = "stable", leaves the saddles; what it computed is reused by record()
-    checked, exits, criticals = {}, [], []
-    energy_shift = [0.0]          # the sum of the internal energy's jumps at the remeshes so far (pN·nm)
+    checked, exits = {}, []
+    criticals = [dict(branch.critical)] if branch is not None and branch.critical is not None else []
+    # the sum of the internal energy's jumps at the remeshes so far (pN·nm)
+    energy_shift = [branch.energy_shift if branch is not None else 0.0]
     last_stable = None            # (model, load, snapshot, probe) of the previous step, if it was stable
+    # the round path of follow = "both": where the stable path will leave it (set at its first unstable state)
+    capture = [None] if follow == "round" and k.follow == "both" else None
+    inherited = [branch is not None]  # the first unstable state from a branch: its critical point is the round path's
+    fresh_quality = list(branch.fresh_quality) if branch is not None else [math.inf]   # the first mesh: the bound alone
 
     def probe():
         """The current state's stability (solvers.critical.Probe), its check kept for record()."""
@@ -471,6 +517,10 @@ def _trace_path(cfg, run, model, first_iterations: int, r0: float, follow: str, 
             last_stable, checked[step.index] = (model, step.load, model.save(), here), here.known
             return False
         previous, last_stable = last_stable, None
+        if capture is not None and capture[0] is None and previous is not None:
+            capture[0] = Branch(previous[0], previous[1], previous[2], step.index - 1,
+                                abs(step.load - previous[1]), [dict(r) for r in rows], energy_shift[0],
+                                [dict(r) for r in path.remeshes] if path is not None else [], list(fresh_quality))
         if k.critical_halvings and previous is not None:
             if previous[0] is model:
                 found = locate_critical(model, (previous[1], previous[2]), (step.load, model.save()), probe,
@@ -485,8 +535,14 @@ def _trace_path(cfg, run, model, first_iterations: int, r0: float, follow: str, 
                              "zero n = %d (%s)", found.unstable_load, found.stable_load, found.load, found.estimate,
                              found.record["line_load_pN_per_nm"], found.unstable_end.mode["n"], kind)
                 here = probe()                 # the factors are the last midpoint's
+                if capture is not None and capture[0] is not None and capture[0].critical is None:
+                    capture[0].critical = dict(criticals[-1])
             else:
                 run.log.info("step %d: unstable after a remesh; the critical point is not located", step.index)
+        elif inherited[0]:
+            run.log.info("step %d: unstable, as the round path was here%s", step.index,
+                         f" (its critical point: {criticals[-1]['collar_radius_nm']:.5f} nm)" if criticals else "")
+        inherited[0] = False
         if follow != "stable":
             checked[step.index] = here.known
             return False
@@ -523,19 +579,31 @@ def _trace_path(cfg, run, model, first_iterations: int, r0: float, follow: str, 
 
     path = None
     model.set_control(k.mode)          # before the first record: its stability check is under this control
-    rows = [record(0, 0.0, first_iterations, 0.0)]
-    series.append(rows[0])
-    write_fields(0.0)
     stop_value = k.radius_min if k.mode == "radius" else k.pressure_max
     start_value = r0 if k.mode == "radius" else 0.0
-    rules = StepRules(k.initial_step, k.min_step, k.max_step, max_failures=k.max_failures)
-    steps = natural_parameter(model, start_value, stop_value, rules, easy_iterations=k.easy_iterations,
+    if branch is None:
+        rows = [record(0, 0.0, first_iterations, 0.0)]
+        series.append(rows[0])
+        write_fields(0.0)
+        from_value, offset, first_step = start_value, 0, k.initial_step
+    else:                 # the round path's rows up to the branch are this path's own
+        rows = [dict(r) for r in branch.rows]
+        for r in rows:
+            series.append(r)
+        write_fields(rows[-1]["constriction_nm"])
+        from_value, offset, first_step = branch.load, branch.index, branch.step_size
+    rules = StepRules(first_step, k.min_step, k.max_step, max_failures=k.max_failures)
+    if after_step is not None and offset:          # step indices count on from the branch's
+        check = after_step
+
+        def after_step(step) -> bool:
+            return check(dataclasses.replace(step, index=step.index + offset))
+    steps = natural_parameter(model, from_value, stop_value, rules, easy_iterations=k.easy_iterations,
                               after_step=after_step)
     if cfg.fem.formulation == "ale" and cfg.fem.remesh_quality > 0.0:
         from solvers.remesh import RemeshingPath, remesh
 
         size, f = _size_of_distance(cfg), cfg.fem
-        fresh_quality = [math.inf]             # the first mesh: the bound alone
 
         def needs_remesh(current) -> bool:
             """Below the bound, and below 95 % of what the mesh had when new (no remesh per step when
@@ -574,13 +642,17 @@ def _trace_path(cfg, run, model, first_iterations: int, r0: float, follow: str, 
                                                            f.mesh_symmetry, slaved_midedges=f.remesh_slaved_midedges,
                                                            mesh_equation=f.remesh_mesh_equation)[0],
                              needs_remesh, on_remesh)
-        steps = path.steps(start_value, stop_value, rules, after_step=after_step,
+        if branch is not None:
+            path.remeshes = [dict(r) for r in branch.remeshes]
+        steps = path.steps(from_value, stop_value, rules, after_step=after_step,
                            easy_iterations=k.easy_iterations)
     error = None
     curve_start = time.perf_counter()
     try:
         with run.progress(abs(stop_value - start_value), key) as bar:
+            bar.update_to(abs(from_value - start_value))
             for step in steps:
+                step = dataclasses.replace(step, index=step.index + offset)
                 rec = record(step.index, step.load, step.iterations, step.step_size)
                 rows.append(rec)
                 series.append(rec)
@@ -607,7 +679,8 @@ def _trace_path(cfg, run, model, first_iterations: int, r0: float, follow: str, 
     elapsed = time.perf_counter() - curve_start
     return {"rows": rows, "criticals": criticals, "exits": exits, "dofs": model.num_dofs,
             "remeshes": path.remeshes if path is not None else [], "error": error,
-            "stopped": str(error) if error else "", "elapsed": elapsed}
+            "stopped": str(error) if error else "", "elapsed": elapsed,
+            "branch": capture[0] if capture is not None else None}
 
 
 def compare_paths(round_rows: list, stable_rows: list, keys=("line_load_pN_per_nm", "bending_energy_pNnm")) -> list:

@@ -478,8 +478,8 @@ def test_buckling_quick_study_finds_the_bifurcation_and_follows_both_paths(run_c
     stability checks). The round path (measured 7.2 min): stays round (n = 2 amplitude below 1e-12), is stable down to one critical point, located by bisection
     and the secant of θ (measured 19.0275 nm, line load 4.3821 pN/nm, Λ −4.127 pN/nm; critical.py on the same
     mesh: 19.02755 nm, 4.38205), a symmetry-breaking one (n = 2 at both ends of the bracket), and unstable
-    below it. The stable path from the same unpinched state finds the same critical point; its saddle
-    (19.0012 nm) is left by the viscous flow along n = 2 (measured 12 steps), and every later saddle too
+    below it. The stable path starts from the round path's last stable state before it and takes over
+    its critical point; its saddle (19.0012 nm) is left by the viscous flow along n = 2 (measured 12 steps), and every later saddle too
     (measured: one, at 18.25 nm, along n = 1, a second critical point in [18.251, 18.267] nm: the neck moves
     sideways, its ring centroid 1.05 nm off the axis); every recorded state is stable, and from the critical
     point on flattened (n = 2 amplitude above 0.04), needing less collar load than the round path at the same
@@ -505,7 +505,8 @@ def test_buckling_quick_study_finds_the_bifurcation_and_follows_both_paths(run_c
     assert 18.9 < low < critical["collar_radius_nm"] < high < 19.1 and high - low < 0.02
     assert critical["theta_at_bracket"][0] < 0 < critical["theta_at_bracket"][1]
     assert critical["mode_at_unstable_end"]["n"] == critical["mode_at_stable_end"]["n"] == 2
-    # the round path is the same continuation up to there: the same critical point, then round and unstable
+    # the round path is the same continuation up to there (the stable path starts from its last stable state):
+    # the same critical point, then round and unstable
     round_critical = summary["round_path"]["critical_points"]
     assert len(round_critical) == 1
     assert round_critical[0]["collar_radius_nm"] == pytest.approx(critical["collar_radius_nm"], abs=1e-9)

@@ -93,3 +93,39 @@ def test_ci_study_on_two_processes_finds_the_same_critical_point_and_counts(ci_r
         assert (r["stable"], r["negative_excess"], r["zero_pivots"], r["lowest_mode_n"]) == \
             (s["stable"], s["negative_excess"], s["zero_pivots"], s["lowest_mode_n"])
         assert float(r["line_load_pN_per_nm"]) == pytest.approx(float(s["line_load_pN_per_nm"]), rel=1e-8, abs=1e-10)
+
+
+@pytest.mark.slow       # 3 more minutes (measured 3 min 3 s of stable path with three other jobs), mostly the flow
+def test_ci_study_with_both_paths_branches_the_stable_one_at_the_last_stable_state(ci_run, run_constrict, tmp_path):
+    """`control.follow = "both"`: the round path is the round-only run's, and the stable path starts from its
+    last stable state before the critical point (19.253 nm) instead of tracing the same steps again: its rows
+    up to there are the round path's, its critical point is the one the round path located, and from the
+    first unstable state (19.003 nm) on it is the flattened branch the flow finds (measured: n = 2 in 9 flow
+    steps, line load 0.957 of the round path's, energy rise 0.985)."""
+    _, serial, serial_rows = ci_run
+    res = run_constrict(["neck3d_buckling_ci", "--set", 'control.follow="both"'], tmp_path / "both", timeout=1800)
+    assert res.returncode == 0, res.stderr[-3000:]
+    out = tmp_path / "both"
+    summary = json.loads((out / "summary.json").read_text())
+    with open(out / "series_3d_round.csv", newline="") as fh:
+        round_rows = list(csv.DictReader(fh))
+    with open(out / "series_3d.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert summary["stopped"] == "" and summary["round_path"]["stopped"] == ""
+    assert [r["step"] for r in rows] == [r["step"] for r in round_rows] == [r["step"] for r in serial_rows]
+    for a, b in zip(round_rows, serial_rows):       # the round path of "both" is the round-only run's
+        assert float(a["line_load_pN_per_nm"]) == pytest.approx(float(b["line_load_pN_per_nm"]), rel=1e-9)
+    (critical,) = summary["critical_points"]
+    assert critical == summary["round_path"]["critical_points"][0] | {"unstable_mode_n": 2,
+                                                                       "unstable_mode_theta_pN_per_nm3":
+                                                                       critical["unstable_mode_theta_pN_per_nm3"]}
+    branched = summary["stable_path_branched_at_collar_radius_nm"]
+    assert critical["bracket"][1] < branched
+    before = [r for r in rows if float(r["collar_radius_nm"]) >= branched - 1e-9]
+    assert len(before) == 4 and before == round_rows[:4]           # the same rows, to the last digit
+    (exit_,) = summary["saddle_exits"]
+    assert exit_["step"] == 4 and exit_["mode_n"] == 2 and exit_["converged"]
+    for r in rows[4:]:
+        assert r["stable"] == "1" and float(r["mode2_amplitude"]) > 0.02     # flattened (measured 0.026)
+    for entry in summary["stable_vs_round"]:
+        assert entry["line_load_pN_per_nm_ratio"] < 0.97 and entry["energy_rise_ratio"] < 1.0
