@@ -477,7 +477,8 @@ class AleShellModel(ShellModel):
                  midedge_stiffness: float = 100.0, stability_tangent: str = "reduced",
                  ring_stiffness: float = RING_STIFFNESS,
                  slaved_midedges: bool = False, mesh_equation: str = "harmonic", mesh_length: float = 20.0,
-                 tension: str = "reservoir", pole_blend: float = 0.0, ring_blend: float = 0.0):
+                 tension: str = "reservoir", pole_blend: float = 0.0, ring_blend: float = 0.0,
+                 held_normal=None):
         if tension not in TENSIONS:
             raise ValueError(f"tension must be one of {TENSIONS}, got {tension!r}")
         self.tension_mode = tension
@@ -509,6 +510,7 @@ class AleShellModel(ShellModel):
                            mesh_equation=mesh_equation, mesh_length=mesh_length, tension=tension,
                            pole_blend=pole_blend, ring_blend=ring_blend)
         super().__init__(chart, embedding, coordinate, membrane, fem_options, edges, collar, comm=comm)
+        self._hold_normals(held_normal)
         # no shear stabilisation to relax; the passes of equilibrate() move N̂ instead (module docstring,
         # "Normal passes"): fem.normal_passes, until the response changes by less than fem.normal_rtol
         self.relax_passes = int(getattr(fem_options, "normal_passes", 0))
@@ -520,11 +522,34 @@ class AleShellModel(ShellModel):
                              if tension == "area" else None)
         self.accept()
 
+    def _hold_normals(self, held_normal):
+        """The normal the held edges hold (:attr:`held_normal_target`, nodal, local nodes × 3): the reference's
+        own (its L2 projection onto the nodes), or ``held_normal(points)`` (chart points 2 × N → unit
+        normals 3 × N), the first model's held normal carried onto a remeshed one (:func:`solvers.remesh.remesh`);
+        the form then holds ref.normal + I(target − P ref.normal), I the nodal interpolant and P the projection.
+        Collective; at u = 0.
+
+        Why: a remesh makes the current surface the new reference, and an edge whose normal is held would
+        then hold the normal it has now instead of the one it was given. Where the state is round the two
+        differ by the penalty's small deviation only; where it is not, they do not: measured on the quick cap's
+        buckled state at 13.80 nm (the neck 0.84 nm off the axis, the polar cap tilted), a model rebuilt on the
+        same mesh with the current surface as its reference had a residual of 861 pN, up to 178 pN per node in a
+        couple on the pole hole's edge, and the remesh's homotopy failed (benchmarks/neck3d_cap.md)."""
+        raw = self._projected_normal().copy()
+        if held_normal is None:
+            self.held_normal_target = raw
+            return
+        target = np.asarray(held_normal(self.V_u.tabulate_dof_coordinates().T[:2]), dtype=float).T
+        target /= np.linalg.norm(target, axis=1)[:, None]
+        self.held_normal_shift.x.array[:] = (target - raw).ravel()
+        self.held_normal_target = target
+
     def rebuilt(self, chart, embedding, coordinate, **changes) -> "AleShellModel":
         """The same model (membrane, options, edges, collar, mesh rules) on another chart, its reference
         X0 = ``embedding``: a remeshed surface (:mod:`solvers.remesh`; collective, unsolved).
-        ``changes``: keyword arguments of the constructor to set otherwise (e.g. ``slaved_midedges``)."""
-        unknown = set(changes) - set(self._setup) - {"membrane", "fem_options", "edges", "collar"}
+        ``changes``: keyword arguments of the constructor to set otherwise (e.g. ``slaved_midedges``, or
+        ``held_normal``: :meth:`_hold_normals`)."""
+        unknown = set(changes) - set(self._setup) - {"membrane", "fem_options", "edges", "collar", "held_normal"}
         if unknown:
             raise TypeError(f"rebuilt: unknown model options {sorted(unknown)}")
         setup = {**self._setup, **changes}
@@ -572,8 +597,11 @@ class AleShellModel(ShellModel):
         edge_terms = hf.interior_penalty_terms(hf.restricted(kin, "+"), hf.restricted(kin, "-"),
                                                nu("+"), nu("-"), p, h_edge) * dS
         held = [tag for tag, cond in self.edges.items() if cond.hold_normal]
+        # the held edges' normal: the reference's own, plus the shift of a remeshed model (_hold_normals)
+        self.held_normal_shift = fem.Function(self.V_u)
         if held:
-            edge_terms += hf.rotation_condition_terms(kin, nu, ref.normal, p, h_cell) * ds(tuple(held))
+            edge_terms += hf.rotation_condition_terms(kin, nu, ref.normal + self.held_normal_shift, p,
+                                                      h_cell) * ds(tuple(held))
         energy += edge_terms
         # the membrane's discrete energy without the tension's and the collar's terms: Helfrich plus the
         # C0 interior-penalty and held-normal edge terms (at fixed area the tension's term is constant)
@@ -702,6 +730,14 @@ class AleShellModel(ShellModel):
     # ------------------------------------------------------------- solving
     def accept(self):
         """The splitting field N̂ becomes the current state's normal (nodal values, P2)."""
+        n = self._projected_normal()
+        self._horizontal_near_ring(n)
+        self._free_direction_at_partial_nodes(n)
+        self._update_stretch()
+
+    def _projected_normal(self) -> np.ndarray:
+        """The current state's normal, L2-projected onto [P2]³ and made unit at the nodes, into N̂; returns
+        N̂'s nodal array (local nodes × 3, a view). Collective."""
         # the mass matrix of the current surface (dA changes with the state)
         self._normal_mass.zeroEntries()
         fem_petsc.assemble_matrix(self._normal_mass, self._normal_mass_form)
@@ -714,9 +750,7 @@ class AleShellModel(ShellModel):
         self.N.x.scatter_forward()
         n = self.N.x.array.reshape(-1, 3)
         n /= np.linalg.norm(n, axis=1)[:, None]
-        self._horizontal_near_ring(n)
-        self._free_direction_at_partial_nodes(n)
-        self._update_stretch()
+        return n
 
     def _free_direction_at_partial_nodes(self, n):
         """At the nodes that an edge condition fixes in some components only (the cap's pole hole: x and y),

@@ -206,15 +206,22 @@ def remesh(model, size, elements_around: int, transfer: str = "field", symmetry:
     s_ring = float(np.interp(-t_ring, -meridian.t, meridian.s))          # t decreases along s
     profile = surfaces.RevolvedProfile(meridian.s, meridian.r, meridian.z)
 
-    def embed(x):
+    held = ChartField(model.V_u, model.held_normal_target.ravel(), model.comm)
+
+    def old_chart_point(x):
+        """The old chart's point (N × 2) on the same radial line at the same mean-meridian arc length."""
         rho = np.hypot(x[0], x[1])
-        s = profile.arclength(rho)
-        rho_old = np.exp(np.interp(s, meridian.s, meridian.t))
-        scale = rho_old / rho
-        return field(np.stack([x[0] * scale, x[1] * scale], axis=1)).T
+        scale = np.exp(np.interp(profile.arclength(rho), meridian.s, meridian.t)) / rho
+        return np.stack([x[0] * scale, x[1] * scale], axis=1)
+
+    def embed(x):
+        return field(old_chart_point(x)).T
+
+    def held_normal(x):           # the held edges keep the normal they were given (AleShellModel._hold_normals)
+        return held(old_chart_point(x)).T
 
     new = model_on_profile(model, profile, s_ring, lambda s: size(np.abs(s - s_ring)), elements_around,
-                           embed if transfer == "field" else None, symmetry, **changes)
+                           embed if transfer == "field" else None, symmetry, held_normal=held_normal, **changes)
     new.set_control(model.control)
     new.collar.update(float(model.collar.pressure.value))
     new.tension.value = float(model.tension.value)
