@@ -18,8 +18,10 @@ height), so the state is moved exactly: the new reference X0 is the old surface 
 
 ρ_old(ρ) the old chart radius at the meridian arc length s of the new one (the mean of the surface over
 the angle fixes s(ρ_old)). A map of the angle to itself moves a non-round surface as well: nothing in
-the transfer assumes axisymmetry, only the new chart's radial spacing does. The new model then solves
-at the same collar radius, from u = 0 (its residual is the change of discretisation).
+the transfer assumes axisymmetry, only the new chart's radial spacing does. The normal that the held
+edges hold is carried the same way (:meth:`solvers.ale3d.AleShellModel._hold_normals`): the new reference
+is the current surface, but the boundary condition stays the one the first model was given. The new model
+then solves at the same collar radius, from u = 0 (its residual is the change of discretisation).
 
 The collar ring of the new chart is the old ring's image (the curve at the old ring's chart radius,
 held at the collar height by the ring rule), so the radius control measures the same material line.
