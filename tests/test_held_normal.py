@@ -19,7 +19,6 @@ import numpy as np
 import pytest
 from mpi4py import MPI
 
-from constrict import compat
 from constrict.config import load_config
 from geometry.transfer import ChartField
 
