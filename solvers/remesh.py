@@ -198,8 +198,15 @@ def remesh(model, size, elements_around: int, transfer: str = "field", symmetry:
     chart's sectors (:func:`conformal_chart`; 0: none); ``changes``: model
     options the new model takes otherwise (:meth:`solvers.ale3d.AleShellModel.rebuilt`).
     The new model carries the old one's load (collar pressure, tension, control, target radius) and its
-    reference collar radius and area (so constriction and area change stay measured from the start);
-    it is not solved.
+    reference collar radius (so constriction stays measured from the start); it is not solved.
+
+    The area constraint A(u) = A₀ of ``tension = "area"`` carries the area *change*, not the number A₀:
+    the new reference is A₀_new = A_new(0) + (A₀ − A_old(u)), A_new(0) the new mesh's area of the moved
+    surface. Two meshes measure one surface differently, by their discretisation errors, and A₀ was
+    measured by the first mesh on the unpinched surface, so its own error cancels in A(u) − A₀ but not
+    another mesh's. Measured on the CI tube (8/2 nm, area fixed, remeshed at a collar radius of 19.75 nm):
+    held to the old number, the remeshed tube's line load at 19.50 nm was 3.381 pN/nm, 13.6 % above the
+    unremeshed 2.977 (axisymmetric twin 2.775), its tension −3.12 pN/nm against −2.69.
     """
     if transfer not in TRANSFERS:
         raise ValueError(f"transfer must be one of {TRANSFERS}, got {transfer!r}")
@@ -229,11 +236,21 @@ def remesh(model, size, elements_around: int, transfer: str = "field", symmetry:
     new.tension.value = float(model.tension.value)
     new.target_radius = model.target_radius
     new.reference_ring_radius = model.reference_ring_radius
-    new.reference_area = model.reference_area
-    log.info("remeshed: chart modulus %.4f (was %.4f), %d dofs (were %d), ring radius %.6f nm (was %.6f)",
+    old_area, new_area = _area(model), _area(new)
+    new.reference_area = new_area + (model.reference_area - old_area)
+    log.info("remeshed: chart modulus %.4f (was %.4f), %d dofs (were %d), ring radius %.6f nm (was %.6f), "
+             "area %.6f nm² (was %.6f; reference %.6f, was %.6f)",
              math.log(profile.outer_chart_radius), math.log(model.chart.outer_radius / model.chart.inner_radius),
-             new.num_dofs, model.num_dofs, new.ring_radius(), model.ring_radius())
+             new.num_dofs, model.num_dofs, new.ring_radius(), model.ring_radius(), new_area, old_area,
+             new.reference_area, model.reference_area)
     return new, meridian
+
+
+def _area(model) -> float:
+    """The discrete area of ``model``'s current surface (nm², all processes)."""
+    from solvers.newton import assemble_scalar
+
+    return assemble_scalar(model.scalar_forms["area"])
 
 
 class _ResidualShift:

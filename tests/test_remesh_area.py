@@ -1,0 +1,104 @@
+"""A remesh of a fixed-area shell keeps its area change, not the area number (solvers/remesh.py ``remesh``).
+
+With ``geometry.tension = "area"`` the constraint is A(u) = A₀, A₀ measured by the first mesh on the
+unpinched surface. Another mesh measures the same surface differently, by its discretisation error, and
+the fixed-area neck is stiff in area: holding the old number made a remesh add or take area that the
+state did not have. Measured on the CI tube (8/2 nm, L = 40 nm) remeshed at a collar radius of 19.75 nm:
+the new mesh measures the moved surface at 4998.03 nm², the old one at 5012.18 nm² (−14.1 nm², −0.28 %);
+held to the old number, the remeshed tube's line load was 13.6 % above the unremeshed one a step later
+(`constrict run neck3d_buckling_ci --set fem.remesh_quality=0.99`: remeshed after every step).
+
+Here the CI tube (whose forms the CI run has compiled) is squeezed to 19.75 nm, remeshed with the study's
+size rule and solved again at the same collar radius, once with the area change carried and once with the
+old number held. The first must give the state it had, to the change of discretisation, and the state that
+a fresh mesh of the same kind (the remesh's chart and sizes, on the exact cylinder: 3.6 nm² short of 2πRL
+where the first mesh is 14.4 nm² short) finds on its own; the second neither.
+"""
+from __future__ import annotations
+
+import pytest
+from mpi4py import MPI
+
+from constrict.config import load_config
+
+RADIUS = 19.75        # nm, the collar radius of the remesh
+
+
+@pytest.fixture(scope="module")
+def squeezed_tube():
+    from studies import neck3d
+
+    cfg = load_config("neck3d_buckling_ci")
+    return cfg, _squeezed(neck3d.build_model(cfg, comm=MPI.COMM_SELF))
+
+
+def _squeezed(model):
+    model.set_control("pressure")
+    assert model.solve_at(0.0).converged
+    model.set_control("radius")
+    for radius in (0.5 * (20.0 + RADIUS), RADIUS):
+        assert model.solve_at(radius).converged
+    return model
+
+
+def _fresh(cfg, model):
+    """The remesh's kind of mesh (its conformal chart and sizes) on the exact unpinched cylinder, squeezed."""
+    import numpy as np
+    from geometry import surfaces
+    from solvers.remesh import model_on_profile
+    from studies import neck3d
+
+    f, s_ring, size = cfg.fem, cfg.collar.position, neck3d._size_of_distance(cfg)
+    fresh = model_on_profile(model, surfaces.RevolvedProfile.cylinder(cfg.geometry.radius, cfg.geometry.tube_length),
+                             s_ring, lambda s: size(np.abs(s - s_ring)), f.neck_elements_around, None, f.mesh_symmetry,
+                             slaved_midedges=f.remesh_slaved_midedges, mesh_equation=f.remesh_mesh_equation)
+    return _squeezed(fresh)
+
+
+def _remeshed(cfg, model, hold_number: bool):
+    from solvers.remesh import remesh, settle
+    from studies import neck3d
+
+    f = cfg.fem
+    new, _ = remesh(model, neck3d._size_of_distance(cfg), f.neck_elements_around, f.remesh_transfer,
+                    f.mesh_symmetry, slaved_midedges=f.remesh_slaved_midedges, mesh_equation=f.remesh_mesh_equation)
+    if hold_number:
+        new.reference_area = model.reference_area
+    result = settle(new, RADIUS)
+    assert result.converged, result.reason_name
+    return new
+
+
+def test_a_remesh_keeps_the_area_change_of_a_fixed_area_tube(squeezed_tube):
+    """Measured: tension −1.4853 pN/nm and line load 1.7555 pN/nm before the remesh (8,688 dofs; 14,112
+    after); with the area change carried −1.4581 and 1.7297 (−1.5 %); with the old number held −2.0715 and
+    2.3205 (+32 %); the fresh mesh (14,208 dofs) −1.4036 and 1.6890."""
+    from solvers.newton import assemble_scalar
+
+    cfg, model = squeezed_tube
+    before = model.record()
+    carried = _remeshed(cfg, model, hold_number=False)
+    held = _remeshed(cfg, model, hold_number=True)
+    rows = {"before": before, "carried": carried.record(), "held": held.record(),
+            "fresh": _fresh(cfg, model).record()}
+    for name, rec in rows.items():
+        print(f"{name}: tension {rec['tension_pN_per_nm']:.5f} pN/nm, line load {rec['line_load_pN_per_nm']:.5f} "
+              f"pN/nm, collar radius {rec['collar_radius_nm']:.6f} nm")
+    assert carried.num_dofs != model.num_dofs                 # another mesh, not the same one again
+    # the reference moved by the change of discretisation, and the transferred state met it
+    shift = carried.reference_area - model.reference_area
+    print(f"reference area {model.reference_area:.4f} nm², carried {carried.reference_area:.4f} nm²")
+    assert abs(shift) > 1.0                                    # nm²: the two meshes measure the surface apart
+    assert assemble_scalar(carried.scalar_forms["area"]) == pytest.approx(carried.reference_area, rel=1e-9)
+    for rec in rows.values():
+        assert rec["collar_radius_nm"] == pytest.approx(RADIUS, abs=1e-6)
+    t0, p0 = before["tension_pN_per_nm"], before["line_load_pN_per_nm"]
+    # carried: the same state, to the change of discretisation (measured 1.8 % in tension, 1.5 % in line load)
+    assert rows["carried"]["tension_pN_per_nm"] == pytest.approx(t0, rel=0.03)
+    assert rows["carried"]["line_load_pN_per_nm"] == pytest.approx(p0, rel=0.025)
+    # and nearer the fresh mesh's than the first mesh was (measured 2.4 % off, the first mesh 3.9 %)
+    fresh = rows["fresh"]["line_load_pN_per_nm"]
+    assert abs(rows["carried"]["line_load_pN_per_nm"] - fresh) < abs(p0 - fresh)
+    # held: the area the new mesh does not see is forced into the tube, and its tension falls
+    assert rows["held"]["tension_pN_per_nm"] < t0 - 0.3
+    assert rows["held"]["line_load_pN_per_nm"] > 1.2 * p0
