@@ -319,23 +319,35 @@ class RemeshingPath:
 
     ``remesh(model)`` returns a new, unsolved model carrying the old one's load (:func:`remesh`);
     ``needs_remesh(model)`` says after each converged step but the last whether to remesh now (e.g. the element
-    quality fell below a bound). The new model is solved at the current load by :func:`settle`. A run
-    of failed steps (:class:`solvers.continuation.ContinuationError`) also triggers a remesh, once per converged state: if the steps fail again from the fresh mesh, the
-    error is raised. A new mesh must converge at the current load, else :class:`ContinuationError`
-    (the last converged state, on the old mesh, is kept). :attr:`model` is the current model,
-    :attr:`remeshes` one dict per remesh (load, dofs, Newton iterations, time); ``on_remesh(old, new)``
-    is called after each, before the next step.
+    quality fell below a bound). The new model is solved at the current load by :func:`settle`. A run of
+    failed steps (:class:`solvers.continuation.ContinuationError`) also triggers a remesh, once per converged
+    state: if the steps fail again from the fresh mesh, the error is raised. A new mesh must converge at the
+    current load. Where one made for the element quality does not, the path goes on on the old mesh (its
+    state is converged; the quality bound is a trigger, not a limit of the old mesh) and tries again
+    ``retry_steps`` steps later; where one made after failed steps does not, :class:`ContinuationError` (the
+    last converged state, on the old mesh, is kept). :attr:`model` is the current model, :attr:`remeshes`
+    one dict per remesh (load, dofs, Newton iterations, time), :attr:`failed_remeshes` one per new mesh
+    that did not converge (load, why, dofs, reason, time); ``on_remesh(old, new)`` is called after each
+    remesh, before the next step.
+
+    Why the retry: the cap's off-axis buckled neck (benchmarks/neck3d_cap.md) reached the quality bound at a
+    collar radius of 13.68 nm, where the new mesh's homotopy did not converge, and the run stopped there
+    although the old mesh still converged (its element quality 0.45).
     """
 
-    def __init__(self, model, remesh, needs_remesh, on_remesh=None, max_remeshes: int = 100):
+    def __init__(self, model, remesh, needs_remesh, on_remesh=None, max_remeshes: int = 100, retry_steps: int = 2):
         self.model = model
         self._remesh = remesh
         self._needs_remesh = needs_remesh
         self._on_remesh = on_remesh
         self.max_remeshes = int(max_remeshes)
+        self.retry_steps = int(retry_steps)
         self.remeshes: list[dict] = []
+        self.failed_remeshes: list[dict] = []
 
-    def _replace(self, load: float, why: str):
+    def _replace(self, load: float, why: str) -> bool:
+        """Remesh at ``load``: True, or False where the new mesh did not converge (the old model kept, the
+        attempt in :attr:`failed_remeshes`). Raises :class:`ContinuationError` past ``max_remeshes``."""
         import time
         from solvers.continuation import ContinuationError
 
@@ -345,8 +357,10 @@ class RemeshingPath:
         new = self._remesh(self.model)
         result = settle(new, load)
         if not result.converged:
-            raise ContinuationError(f"remesh at load {load:.6g} ({why}): the new mesh did not converge "
-                                    f"({getattr(result, 'reason_name', 'diverged')})")
+            self.failed_remeshes.append({"load": load, "why": why, "dofs": new.num_dofs,
+                                         "reason": getattr(result, "reason_name", "diverged"),
+                                         "time_s": time.perf_counter() - start})
+            return False
         info = {"load": load, "why": why, "dofs": new.num_dofs, "old_dofs": self.model.num_dofs,
                 "iterations": result.iterations, "time_s": time.perf_counter() - start}
         self.remeshes.append(info)
@@ -355,6 +369,7 @@ class RemeshingPath:
         old, self.model = self.model, new
         if self._on_remesh is not None:
             self._on_remesh(old, new)
+        return True
 
     def steps(self, start: float, stop: float, rules, after_step=None, easy_iterations: int = 4):
         """Yield :class:`solvers.continuation.Step` from ``start`` to ``stop`` (indices count on across
@@ -365,6 +380,7 @@ class RemeshingPath:
         from solvers.continuation import ContinuationError, natural_parameter, reached
 
         load, count, fresh = start, 0, False
+        retry_at = 0                      # no remesh for the element quality before this step (a failed one)
 
         def hook(step) -> bool:           # the caller's hook sees the step's index across remeshes
             return after_step(dataclasses.replace(step, index=count + 1))
@@ -377,7 +393,8 @@ class RemeshingPath:
                     rules = dataclasses.replace(rules, initial=step.step_size)
                     yield dataclasses.replace(step, index=count)
                     last = reached(load, stop, 1.0 if stop >= start else -1.0)
-                    if not last and self._needs_remesh(self.model):     # no remesh after the last step
+                    # no remesh after the last step, nor before a failed one's retry
+                    if not last and count >= retry_at and self._needs_remesh(self.model):
                         break
                 else:
                     return
@@ -387,5 +404,14 @@ class RemeshingPath:
                     raise
                 log.info("steps failed at load %.6g (%s): remeshing", load, exc)
                 why = "failed steps"
-            self._replace(load, why)
-            fresh = True
+            if self._replace(load, why):
+                fresh = True
+                continue
+            failed = self.failed_remeshes[-1]
+            if why == "failed steps":
+                raise ContinuationError(f"remesh at load {load:.6g} ({why}): the new mesh did not converge "
+                                        f"({failed['reason']})")
+            retry_at = count + self.retry_steps
+            log.warning("remesh at load %.6g (%s): the new mesh did not converge (%s); going on on the old mesh, "
+                        "the next remesh for the element quality after step %d", load, why, failed["reason"],
+                        retry_at)

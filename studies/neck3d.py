@@ -378,14 +378,15 @@ def run(cfg, run) -> dict:
                "stability_checked": bool(k.stability),
                "first_unstable_collar_radius_nm": next((r["collar_radius_nm"] for r in rows if not r.get("stable", 1)),
                                                        None),
-               "remeshes": main["remeshes"], "follow": k.follow, "critical_points": main["criticals"],
+               "remeshes": main["remeshes"], "failed_remeshes": main["failed_remeshes"], "follow": k.follow,
+               "critical_points": main["criticals"],
                "saddle_exits": main["exits"], "stopped": main["stopped"]}
     if len(follows) > 1:
         rnd = paths["round"]
         summary["round_path"] = {"steps": len(rnd["rows"]) - 1, "curve_time_s": rnd["elapsed"],
                                  "final_collar_radius_nm": rnd["rows"][-1]["collar_radius_nm"],
                                  "critical_points": rnd["criticals"], "remeshes": rnd["remeshes"],
-                                 "stopped": rnd["stopped"]}
+                                 "failed_remeshes": rnd["failed_remeshes"], "stopped": rnd["stopped"]}
         summary["stable_path_branched_at_collar_radius_nm"] = (rnd["branch"].load if rnd["branch"] is not None
                                                                else None)
         summary["stable_vs_round"] = compare_paths(rnd["rows"], rows)
@@ -678,7 +679,8 @@ def _trace_path(cfg, run, model, first_iterations: int, r0: float, follow: str, 
         writer.close()
     elapsed = time.perf_counter() - curve_start
     return {"rows": rows, "criticals": criticals, "exits": exits, "dofs": model.num_dofs,
-            "remeshes": path.remeshes if path is not None else [], "error": error,
+            "remeshes": path.remeshes if path is not None else [],
+            "failed_remeshes": path.failed_remeshes if path is not None else [], "error": error,
             "stopped": str(error) if error else "", "elapsed": elapsed,
             "branch": capture[0] if capture is not None else None}
 

@@ -193,3 +193,39 @@ def test_remeshing_path_passes_easy_iterations_on(monkeypatch):
                                                                           easy_iterations=easy)]
     assert sizes[4] == [0.5] * 6
     assert sizes[8] == [0.5, 0.75, 1.0, 0.75]       # the last step ends exactly at 3
+
+
+def test_remeshing_path_goes_on_on_the_old_mesh_when_a_quality_remesh_fails(monkeypatch):
+    """A new mesh made for the element quality that does not converge is dropped: the path goes on on the
+    old model (every step converged there) and tries again ``retry_steps`` steps later; the attempt is in
+    ``failed_remeshes``. One made after failed steps that does not converge stops the path."""
+    import pytest
+
+    from solvers import remesh
+    from solvers.continuation import ContinuationError
+
+    class Toy(TwoBranches):
+        num_dofs = 1
+
+    built = []
+
+    def new_mesh(old):
+        built.append(Toy())
+        return built[-1]
+
+    # the first two new meshes do not converge, the third does
+    monkeypatch.setattr(remesh, "settle", lambda new, load: _Result(len(built) > 2))
+    first = Toy()
+    path = remesh.RemeshingPath(first, new_mesh, lambda model: True, retry_steps=2)
+    loads = [step.load for step in path.steps(0.0, 6.0, StepRules(1.0, 0.1, 1.0))]
+    assert loads == [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]
+    assert [f["load"] for f in path.failed_remeshes] == [1.0, 3.0]      # retried two steps after each
+    assert [info["load"] for info in path.remeshes] == [5.0]
+    assert path.model is built[2] and first.x == 5.0                    # the old model went on to 5
+
+    # after failed steps: no retry, the path stops with the reason
+    monkeypatch.setattr(remesh, "settle", lambda new, load: _Result(False))
+    path = remesh.RemeshingPath(Toy(fail_at={2.0, 1.5, 1.25, 1.125}), new_mesh, lambda model: False)
+    with pytest.raises(ContinuationError, match="failed steps.*did not converge"):
+        list(path.steps(0.0, 3.0, StepRules(1.0, 0.1, 1.0, max_failures=4)))
+    assert [f["why"] for f in path.failed_remeshes] == ["failed steps"]
