@@ -251,7 +251,9 @@ CRITICAL_KEYS = ("collar_radius_nm", "pinch_radius_nm", "constriction_nm", "line
 INTERNAL_ENERGY = "internal_energy_pNnm"
 #: the internal energy continued across remeshes: minus the sum of its jumps at the path's remeshes so far
 #: (a fresh mesh's discrete energy of the same state differs: measured +23 to +29 pN·nm per remesh, 1.5–2 %,
-#: on the buckled path of neck3d_buckling_quick), so that its rise is the sum of rises each on one mesh
+#: on the buckled path of neck3d_buckling_quick, before a remesh carried the area change instead of the area
+#: number; the CI tube's jump fell from +20.8 to −3.9 pN·nm with it), so that its rise is the sum of rises
+#: each on one mesh
 CONTINUED_ENERGY = "internal_energy_continued_pNnm"
 
 
