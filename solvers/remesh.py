@@ -202,11 +202,14 @@ def remesh(model, size, elements_around: int, transfer: str = "field", symmetry:
 
     The area constraint A(u) = A₀ of ``tension = "area"`` carries the area *change*, not the number A₀:
     the new reference is A₀_new = A_new(0) + (A₀ − A_old(u)), A_new(0) the new mesh's area of the moved
-    surface. Two meshes measure one surface differently, by their discretisation errors, and A₀ was
-    measured by the first mesh on the unpinched surface, so its own error cancels in A(u) − A₀ but not
-    another mesh's. Measured on the CI tube (8/2 nm, area fixed, remeshed at a collar radius of 19.75 nm):
-    held to the old number, the remeshed tube's line load at 19.50 nm was 3.381 pN/nm, 13.6 % above the
-    unremeshed 2.977 (axisymmetric twin 2.775), its tension −3.12 pN/nm against −2.69.
+    surface. Two meshes measure one surface apart where their boundary nodes differ: without
+    ``fem.exact_edges`` a clamped edge's mid-edge nodes sag along the surface by r(1 − cos(π/n)) (the
+    chart's chords), and a new mesh sags again (on the CI tube, 8/2 nm: −15.2 nm² at the unpinched state,
+    all of it at the ends; weighted by sin²(πz/L) the two meshes agree to 0.007 nm²; with exact edges, on
+    the cap, 0.04 nm² at its remesh). Held to the old number, the remeshed shell must find that area in its
+    interior. Measured on the CI tube remeshed at a collar radius of 19.75 nm: its line load at 19.50 nm
+    was 3.381 pN/nm, 13.6 % above the unremeshed 2.977 (axisymmetric twin 2.775), its tension −3.12 pN/nm
+    against −2.69.
     """
     if transfer not in TRANSFERS:
         raise ValueError(f"transfer must be one of {TRANSFERS}, got {transfer!r}")

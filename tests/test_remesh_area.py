@@ -1,10 +1,12 @@
 """A remesh of a fixed-area shell keeps its area change, not the area number (solvers/remesh.py ``remesh``).
 
 With ``geometry.tension = "area"`` the constraint is A(u) = A₀, A₀ measured by the first mesh on the
-unpinched surface. Another mesh measures the same surface differently, by its discretisation error, and
-the fixed-area neck is stiff in area: holding the old number made a remesh add or take area that the
-state did not have. Measured on the CI tube (8/2 nm, L = 40 nm) remeshed at a collar radius of 19.75 nm:
-the new mesh measures the moved surface at 4998.03 nm², the old one at 5012.18 nm² (−14.1 nm², −0.28 %);
+unpinched surface. Another mesh measures the same surface differently where its boundary nodes differ
+(without ``fem.exact_edges`` the clamped edges' mid-edge nodes sag along the chart's chords, and a new mesh
+sags again), and the fixed-area neck is stiff in area: holding the old number made a remesh add or take
+area in the interior that the state did not have. Measured on the CI tube (8/2 nm, L = 40 nm) remeshed at
+a collar radius of 19.75 nm: the new mesh measures the moved surface at 4998.03 nm², the old one at
+5012.18 nm² (−14.1 nm², −0.28 %);
 held to the old number, the remeshed tube's line load was 13.6 % above the unremeshed one a step later
 (`constrict run neck3d_buckling_ci --set fem.remesh_quality=0.99`: remeshed after every step).
 
