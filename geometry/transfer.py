@@ -17,7 +17,7 @@ import numpy as np
 
 from constrict import compat
 
-__all__ = ["ChartField"]
+__all__ = ["ChartField", "ChartEdge"]
 
 #: basix's P2 triangle: edge node 3 + e sits on the edge of the vertices _EDGES[e]
 _EDGES = ((1, 2), (0, 2), (0, 1))
@@ -90,3 +90,56 @@ class ChartField:
         for e, (j, k) in enumerate(_EDGES):
             basis[:, 3 + e] = 4.0 * lam[:, j] * lam[:, k]
         return np.einsum("nd,ndb->nb", basis, self.cell_values[cells])
+
+
+class ChartEdge:
+    """A closed boundary edge of a chart (the annulus's INNER or OUTER edge), on every process: the polygon
+    of its P2 nodes, which lie on gmsh's straight chords.
+
+    Why: a remesh (:mod:`solvers.remesh`) maps the new chart's boundary nodes along their radial line to
+    the old chart's boundary *circle*. Between two boundary vertices the circle leaves the old chords by up
+    to h²/8ρ: at the inner edge (a hole) into the old boundary cells, where the old surface has already
+    left the clamped edge along the meridian (measured on the CI tube with ``fem.exact_edges``: the remeshed
+    top edge at z = 39.842–40 nm, 13.1 nm² short). :meth:`onto` puts such points on the polygon instead,
+    where :class:`ChartField` gives the old field's own boundary curve.
+
+    Parameters
+    ----------
+    V : the chart's P2 space; facet_tags, tag : the chart's facet tags and the edge's tag; comm : the
+        mesh's communicator (collective: every process gathers the edge's nodes).
+    """
+
+    def __init__(self, V, facet_tags, tag: int, comm):
+        from dolfinx import fem
+
+        fdim = V.mesh.topology.dim - 1
+        nodes = np.asarray(fem.locate_dofs_topological(V, fdim, compat.tag_indices(facet_tags, tag)))
+        xy = np.concatenate(comm.allgather(V.tabulate_dof_coordinates()[nodes, :2]))
+        if len(xy) < 3:
+            raise ValueError(f"the chart edge tagged {tag} has {len(xy)} nodes; a closed edge needs at least 3")
+        angle = _angle(xy)
+        # ghosted nodes come from several processes: one node per angle
+        angle, first = np.unique(np.round(angle, 12), return_index=True)
+        self.angle = angle
+        self.points = xy[first]
+
+    def onto(self, points: np.ndarray) -> np.ndarray:
+        """``points`` (N, 2) moved along their ray from the origin onto the polygon (N, 2)."""
+        points = np.asarray(points, float)[:, :2]
+        phi = _angle(points)
+        n = len(self.angle)
+        right = np.searchsorted(self.angle, phi) % n                # first node at a larger angle (wrapping)
+        left = (right - 1) % n
+        a, b = self.points[left], self.points[right]
+        direction = np.stack([np.cos(phi), np.sin(phi)], axis=1)
+        chord = b - a
+        # ρ d = a + s (b − a)  ⇒  ρ = (a × chord)/(d × chord)
+        rho = (a[:, 0] * chord[:, 1] - a[:, 1] * chord[:, 0]) / (direction[:, 0] * chord[:, 1]
+                                                                  - direction[:, 1] * chord[:, 0])
+        return rho[:, None] * direction
+
+
+def _angle(xy: np.ndarray) -> np.ndarray:
+    """The polar angle of chart points (N, 2) in [−π, π): one value for the points on the negative x axis."""
+    angle = np.arctan2(xy[:, 1], xy[:, 0])
+    return np.where(angle >= np.pi, angle - 2.0 * np.pi, angle)

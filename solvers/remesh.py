@@ -35,7 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from geometry import charts, surfaces
-from geometry.transfer import ChartField
+from geometry.transfer import ChartEdge, ChartField
 
 log = logging.getLogger(__name__)
 
@@ -204,12 +204,18 @@ def remesh(model, size, elements_around: int, transfer: str = "field", symmetry:
     the new reference is A₀_new = A_new(0) + (A₀ − A_old(u)), A_new(0) the new mesh's area of the moved
     surface. Two meshes measure one surface apart where their boundary nodes differ: without
     ``fem.exact_edges`` a clamped edge's mid-edge nodes sag along the surface by r(1 − cos(π/n)) (the
-    chart's chords), and a new mesh sags again (on the CI tube, 8/2 nm: −15.2 nm² at the unpinched state,
-    all of it at the ends; weighted by sin²(πz/L) the two meshes agree to 0.007 nm²; with exact edges, on
-    the cap, 0.04 nm² at its remesh). Held to the old number, the remeshed shell must find that area in its
-    interior. Measured on the CI tube remeshed at a collar radius of 19.75 nm: its line load at 19.50 nm
-    was 3.381 pN/nm, 13.6 % above the unremeshed 2.977 (axisymmetric twin 2.775), its tension −3.12 pN/nm
-    against −2.69.
+    chart's chords), and a new mesh sags in its own way (on the CI tube, 8/2 nm: −15.2 nm² at the unpinched
+    state, all of it at the ends; weighted by sin²(πz/L) the two meshes agree to 0.007 nm²). Held to the old
+    number, the remeshed shell must find that area in its interior. Measured on the CI tube remeshed at a
+    collar radius of 19.75 nm: its line load at 19.50 nm was 3.381 pN/nm, 13.6 % above the unremeshed 2.977
+    (axisymmetric twin 2.775), its tension −3.12 pN/nm against −2.69.
+
+    The new boundary nodes take the old surface on the old edge's chords (:class:`ChartEdge`), not on its
+    circle: the circle of a hole lies inside the old boundary cells, where the old surface has left the
+    clamped edge. Measured on the unpinched CI tube with ``fem.exact_edges`` (scratch probe, 2026-12-24):
+    mapped to the circle, the remeshed top edge lay at z = 39.850–40 nm and the new mesh measured the
+    surface 12.52 nm² short of the old one; on the chords, at z = 40 nm to 1e-14 and 4.5e-4 nm² apart
+    (without ``exact_edges``: 1.63 nm², the outer edge's chords).
     """
     if transfer not in TRANSFERS:
         raise ValueError(f"transfer must be one of {TRANSFERS}, got {transfer!r}")
@@ -220,11 +226,20 @@ def remesh(model, size, elements_around: int, transfer: str = "field", symmetry:
 
     held = ChartField(model.V_u, model.held_normal_target.ravel(), model.comm)
 
+    edges = [(model.chart.inner_radius, ChartEdge(model.V_u, model.chart.facet_tags, charts.INNER, model.comm)),
+             (model.chart.outer_radius, ChartEdge(model.V_u, model.chart.facet_tags, charts.OUTER, model.comm))]
+
     def old_chart_point(x):
-        """The old chart's point (N × 2) on the same radial line at the same mean-meridian arc length."""
+        """The old chart's point (N × 2) on the same radial line at the same mean-meridian arc length; a
+        point that lands on the old chart's edge circle is put on the edge's chords (:class:`ChartEdge`)."""
         rho = np.hypot(x[0], x[1])
         scale = np.exp(np.interp(profile.arclength(rho), meridian.s, meridian.t)) / rho
-        return np.stack([x[0] * scale, x[1] * scale], axis=1)
+        points = np.stack([x[0] * scale, x[1] * scale], axis=1)
+        for radius, edge in edges:
+            on = np.abs(rho * scale - radius) <= 1e-9 * radius
+            if np.any(on):
+                points[on] = edge.onto(points[on])
+        return points
 
     def embed(x):
         return field(old_chart_point(x)).T

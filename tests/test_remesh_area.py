@@ -1,20 +1,28 @@
-"""A remesh of a fixed-area shell keeps its area change, not the area number (solvers/remesh.py ``remesh``).
+"""A remesh of a fixed-area shell keeps its area change, not the area number, and its clamped edges where
+they were (solvers/remesh.py ``remesh``).
 
 With ``geometry.tension = "area"`` the constraint is A(u) = A₀, A₀ measured by the first mesh on the
 unpinched surface. Another mesh measures the same surface differently where its boundary nodes differ
-(without ``fem.exact_edges`` the clamped edges' mid-edge nodes sag along the chart's chords, and a new mesh
-sags again), and the fixed-area neck is stiff in area: holding the old number made a remesh add or take
-area in the interior that the state did not have. Measured on the CI tube (8/2 nm, L = 40 nm) remeshed at
-a collar radius of 19.75 nm: the new mesh measures the moved surface at 4998.03 nm², the old one at
-5012.18 nm² (−14.1 nm², −0.28 %);
-held to the old number, the remeshed tube's line load was 13.6 % above the unremeshed one a step later
-(`constrict run neck3d_buckling_ci --set fem.remesh_quality=0.99`: remeshed after every step).
+(without ``fem.exact_edges`` the clamped edges' mid-edge nodes sag along the chart's chords), and the
+fixed-area neck is stiff in area: holding the old number made a remesh add or take area in the interior
+that the state did not have. Measured on the CI tube (8/2 nm, L = 40 nm) remeshed at a collar radius of
+19.75 nm, before the edges were fixed (below): the new mesh measured the moved surface at 4998.03 nm², the
+old one at 5012.18 nm² (−14.1 nm², −0.28 %); held to the old number, the remeshed tube's line load was
+13.6 % above the unremeshed one a step later (`constrict run neck3d_buckling_ci --set
+fem.remesh_quality=0.99`: remeshed after every step).
+
+Most of that difference was a defect of the transfer: the new chart's boundary nodes took the old surface
+on the old chart's edge *circle*, which at the inner edge (a hole) lies inside the old boundary cells, so
+the remeshed top edge left z = L (39.842–40 nm). Now they take it on the old edge's chords
+(:class:`geometry.transfer.ChartEdge`), and the two meshes differ by the outer edge's sag alone (1.63 nm²
+here).
 
 Here the CI tube (whose forms the CI run has compiled) is squeezed to 19.75 nm, remeshed with the study's
 size rule and solved again at the same collar radius, once with the area change carried and once with the
-old number held. The first must give the state it had, to the change of discretisation, and the state that
-a fresh mesh of the same kind (the remesh's chart and sizes, on the exact cylinder: 3.6 nm² short of 2πRL
-where the first mesh is 14.4 nm² short) finds on its own; the second neither.
+old number held. The first must give the state it had, to the change of discretisation, and come nearer
+the state that a fresh mesh of the same kind (the remesh's chart and sizes, on the exact cylinder) finds
+on its own; the second is off by the area stiffness times the 1.63 nm². And on the unpinched tube with
+exact edges, a remesh must leave both clamped edges and the area where they were.
 """
 from __future__ import annotations
 
@@ -72,9 +80,11 @@ def _remeshed(cfg, model, hold_number: bool):
 
 
 def test_a_remesh_keeps_the_area_change_of_a_fixed_area_tube(squeezed_tube):
-    """Measured: tension −1.4853 pN/nm and line load 1.7555 pN/nm before the remesh (8,688 dofs; 14,112
-    after); with the area change carried −1.4581 and 1.7297 (−1.5 %); with the old number held −2.0715 and
-    2.3205 (+32 %); the fresh mesh (14,208 dofs) −1.4036 and 1.6890."""
+    """Measured (2026-12-24): tension −1.4853 pN/nm and line load 1.7555 pN/nm before the remesh (8,688
+    dofs; 14,112 after); with the area change carried (1.634 nm² less) −1.4467 and 1.7214 (−1.9 %); with the
+    old number held −1.5205 and 1.7929 (+4.2 % from the carried state); the fresh mesh (14,208 dofs)
+    −1.4036 and 1.6890. Before the edges were fixed the carried state was −1.4581, 1.7297 and the held one
+    −2.0715, 2.3205 (14.1 nm² apart): the tension's shift per nm² is the same, 0.044 pN/nm."""
     from solvers.newton import assemble_scalar
 
     cfg, model = squeezed_tube
@@ -95,12 +105,43 @@ def test_a_remesh_keeps_the_area_change_of_a_fixed_area_tube(squeezed_tube):
     for rec in rows.values():
         assert rec["collar_radius_nm"] == pytest.approx(RADIUS, abs=1e-6)
     t0, p0 = before["tension_pN_per_nm"], before["line_load_pN_per_nm"]
-    # carried: the same state, to the change of discretisation (measured 1.8 % in tension, 1.5 % in line load)
-    assert rows["carried"]["tension_pN_per_nm"] == pytest.approx(t0, rel=0.03)
-    assert rows["carried"]["line_load_pN_per_nm"] == pytest.approx(p0, rel=0.025)
-    # and nearer the fresh mesh's than the first mesh was (measured 2.4 % off, the first mesh 3.9 %)
+    # carried: the same state, to the change of discretisation (measured 2.6 % in tension, 1.9 % in line load)
+    assert rows["carried"]["tension_pN_per_nm"] == pytest.approx(t0, rel=0.04)
+    assert rows["carried"]["line_load_pN_per_nm"] == pytest.approx(p0, rel=0.03)
+    # and nearer the fresh mesh's than the first mesh was (measured 1.9 % off, the first mesh 3.9 %)
     fresh = rows["fresh"]["line_load_pN_per_nm"]
     assert abs(rows["carried"]["line_load_pN_per_nm"] - fresh) < abs(p0 - fresh)
-    # held: the area the new mesh does not see is forced into the tube, and its tension falls
-    assert rows["held"]["tension_pN_per_nm"] < t0 - 0.3
-    assert rows["held"]["line_load_pN_per_nm"] > 1.2 * p0
+    # held: the area the new mesh does not see is forced into the tube, and its tension falls (measured
+    # by 0.074 pN/nm, 0.045 per nm² of the shift)
+    held_shift = rows["carried"]["tension_pN_per_nm"] - rows["held"]["tension_pN_per_nm"]
+    assert 0.03 * abs(shift) < held_shift < 0.06 * abs(shift)
+    assert rows["held"]["line_load_pN_per_nm"] > 1.02 * rows["carried"]["line_load_pN_per_nm"]
+
+
+def test_a_remesh_leaves_the_clamped_edges_where_they_were():
+    """The unpinched CI tube with ``fem.exact_edges`` (edges on the exact circles: area 5026.5533 nm²,
+    2πRL = 5026.5482) remeshed. Measured: the top edge's nodes at z = 40 nm to 1.4e-14 (on the old edge's
+    circle: 39.850–40 nm), the new mesh's area 4.5e-4 nm² from the old (on the circle: −12.52 nm²)."""
+    import numpy as np
+    from dolfinx import fem
+
+    from constrict import compat
+    from geometry import charts
+    from solvers.remesh import _area, remesh
+    from studies import neck3d
+
+    cfg = load_config("neck3d_buckling_ci", ["fem.exact_edges=true"])
+    model = neck3d.build_model(cfg, comm=MPI.COMM_SELF)
+    model.set_control("pressure")
+    assert model.solve_at(0.0).converged
+    f = cfg.fem
+    new, _ = remesh(model, neck3d._size_of_distance(cfg), f.neck_elements_around, f.remesh_transfer,
+                    f.mesh_symmetry, slaved_midedges=f.remesh_slaved_midedges, mesh_equation=f.remesh_mesh_equation)
+    assert new.num_dofs != model.num_dofs
+    for tag, height in ((charts.INNER, cfg.geometry.tube_length), (charts.OUTER, 0.0)):
+        nodes = fem.locate_dofs_topological(new.V_u, 1, compat.tag_indices(new.chart.facet_tags, tag))
+        x = new.positions()[np.asarray(nodes)]
+        assert np.abs(x[:, 2] - height).max() < 1e-9
+        # the old edge is a P2 curve through the circle's points: within h³-small of it
+        assert np.abs(np.hypot(x[:, 0], x[:, 1]) - cfg.geometry.radius).max() < 5e-4
+    assert _area(new) == pytest.approx(_area(model), abs=1e-2)
