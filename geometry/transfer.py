@@ -100,7 +100,7 @@ class ChartEdge:
     the old chart's boundary *circle*. Between two boundary vertices the circle leaves the old chords by up
     to h²/8ρ: at the inner edge (a hole) into the old boundary cells, where the old surface has already
     left the clamped edge along the meridian (measured on the CI tube with ``fem.exact_edges``: the remeshed
-    top edge at z = 39.842–40 nm, 13.1 nm² short). :meth:`onto` puts such points on the polygon instead,
+    top edge at z = 39.850–40 nm, 12.52 nm² short). :meth:`onto` puts such points on the polygon instead,
     where :class:`ChartField` gives the old field's own boundary curve.
 
     Parameters
