@@ -13,7 +13,7 @@ fem.remesh_quality=0.99`: remeshed after every step).
 
 Most of that difference was a defect of the transfer: the new chart's boundary nodes took the old surface
 on the old chart's edge *circle*, which at the inner edge (a hole) lies inside the old boundary cells, so
-the remeshed top edge left z = L (39.842–40 nm). Now they take it on the old edge's chords
+the remeshed top edge left z = L (39.850–40 nm with exact edges). Now they take it on the old edge's chords
 (:class:`geometry.transfer.ChartEdge`), and the two meshes differ by the outer edge's sag alone (1.63 nm²
 here).
 
@@ -106,11 +106,13 @@ def test_a_remesh_keeps_the_area_change_of_a_fixed_area_tube(squeezed_tube):
         assert rec["collar_radius_nm"] == pytest.approx(RADIUS, abs=1e-6)
     t0, p0 = before["tension_pN_per_nm"], before["line_load_pN_per_nm"]
     # carried: the same state, to the change of discretisation (measured 2.6 % in tension, 1.9 % in line load)
-    assert rows["carried"]["tension_pN_per_nm"] == pytest.approx(t0, rel=0.04)
-    assert rows["carried"]["line_load_pN_per_nm"] == pytest.approx(p0, rel=0.03)
-    # and nearer the fresh mesh's than the first mesh was (measured 1.9 % off, the first mesh 3.9 %)
-    fresh = rows["fresh"]["line_load_pN_per_nm"]
-    assert abs(rows["carried"]["line_load_pN_per_nm"] - fresh) < abs(p0 - fresh)
+    assert rows["carried"]["tension_pN_per_nm"] == pytest.approx(t0, rel=0.03)
+    assert rows["carried"]["line_load_pN_per_nm"] == pytest.approx(p0, rel=0.025)
+    # and between the first mesh's state and the fresh mesh's (line load measured 1.9 % off the fresh
+    # one, the first mesh 3.9 %): the new mesh's discretisation, not a change of the state
+    for key in ("tension_pN_per_nm", "line_load_pN_per_nm"):
+        ends = sorted((before[key], rows["fresh"][key]))
+        assert ends[0] < rows["carried"][key] < ends[1], key
     # held: the area the new mesh does not see is forced into the tube, and its tension falls (measured
     # by 0.074 pN/nm, 0.045 per nm² of the shift)
     held_shift = rows["carried"]["tension_pN_per_nm"] - rows["held"]["tension_pN_per_nm"]

@@ -80,8 +80,9 @@ def test_chart_field_is_exact_inside_and_close_on_the_edge(tmp_path):
 def test_chart_edge_puts_circle_points_on_the_chords(tmp_path):
     """:class:`geometry.transfer.ChartEdge`: the points of the inner (ρ = 1) and outer (ρ = 5) circles moved
     along their rays onto the chords: never outside the circle, inside it by at most the longest chord's
-    sag ρ − √(ρ² − h²/4) ≈ h²/8ρ (and by more than half of it somewhere: 997 points), on the ray to round-off, and inside the
-    chart, where the quadratic field is exact (the circle's own points are not: see above)."""
+    sag ρ − √(ρ² − h²/4) ≈ h²/8ρ (and by more than half of it somewhere: 997 points), on the ray to
+    round-off, and inside the chart, where the quadratic field is exact (the circle's own points are not:
+    see above)."""
     *_, onto = _run(tmp_path, 1)
     for err, ray, gap_min, gap_max in (onto[:4], onto[4:]):
         assert err < 1e-12
