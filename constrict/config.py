@@ -758,6 +758,11 @@ class Neck3dFemSection:
                                           'their nodes move along the normal only, so a fresh conformal mesh keeps '
                                           'its shape as it is solved: benchmarks/ale3d.md, "Remeshed meshes that '
                                           'move along the normal")')
+    remesh_flow: float = param(0.0, type=float, units="pN/nm³", ge=0.0, le=1e3,
+                               doc='"ale": where a remeshed state\'s homotopy fails, relax it instead by the viscous '
+                                   'flow of solvers/relaxation.py with this initial friction (solvers/remesh.py '
+                                   'settle: the homotopy can fold on a soft buckled branch); 0: no flow, the remesh '
+                                   'fails')
     remesh_transfer: str = param("field", type=str, choices=("field", "profile"),
                                  doc='"ale": how a remesh moves the surface: "field" (the discrete surface itself, '
                                      'any shape) or "profile" (its mean meridian revolved: exactly round)')
@@ -786,6 +791,11 @@ class Neck3dFemSection:
                                    'depend on the step that led to it (solvers/ale3d.py, "Normal passes"; measured on '
                                    'the quick base at 20 nm: +2.40 % and +1.14 % from the axisymmetric line load with '
                                    '2 and 0.5 nm steps without passes, +1.18 % with them); 0: none (the tube configs)')
+    normal_displacement: str = param("total", type=str, choices=("total", "step"),
+                                     doc='"ale", mesh equation "normal": the nodes\' displacement held along N̂ '
+                                         '(no tangential part): "total" (from the reference) or "step" (from the '
+                                         'last converged state, so moving N̂ there leaves the mesh rows at zero; '
+                                         'solvers/ale3d.py, "The normal mesh equation on the step")')
     normal_rtol: float = param(1e-5, type=float, gt=0.0, le=1e-2,
                                doc='"ale": normal_passes stop once the response (pressure or collar radius) changed '
                                    "less than this (relative) in the last one")

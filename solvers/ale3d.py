@@ -100,6 +100,17 @@ quick base at a collar radius of 20 nm (benchmarks/neck3d_base.md): 2 nm steps +
 +1.14 % from the axisymmetric line load without passes; both +1.18 % with them (2–3 Newton iterations a pass).
 On the tube, whose normal turns less under the band, the effect is 2e-4 after a 1 nm step.
 
+The normal mesh equation on the step. The "normal" mesh equation (:func:`mesh_energy_density`) holds
+the vertices' displacement free of any part across N̂; ``fem.normal_displacement`` says which
+displacement: "total", u from the reference X0, or "step", u − u_a from the state u_a at the last
+:meth:`accept`. With "total" every move of N̂ at :meth:`accept` gives the mesh rows a residual
+(|u| times the angle N̂ turned), which the next step must remove by sliding the nodes across the
+surface; on the tube's buckled branch, where the neck had moved 1.4 nm and the branch is soft, that
+residual was 40.6 pN at the start of every step, whatever its size, and the first update of the step
+raised |F| to 2287 pN (benchmarks/ale3d.md). With "step" the mesh rows start each step at zero and
+each step moves the vertices along the N̂ of its start; the mesh then depends on the path, as the
+tangential placement of any ALE mesh does, and the remesh trigger keeps its quality.
+
 The collar ring's nodes follow a rule too (:class:`RingRule`: at the collar's height z_c): radius
 control holds their mean radius, and the band acts at the current height, so the ring must stay
 under the band, whatever the mesh equation does along the tube.
@@ -138,12 +149,14 @@ from weakforms import helfrich as hf
 
 __all__ = ["SpatialCollar", "MidEdgeRule", "RingRule", "AleShellModel", "SlavedMeshEquation", "STABILITY_TANGENTS",
            "turn_towards",
-           "MESH_EQUATIONS", "TENSIONS", "mesh_energy_density"]
+           "MESH_EQUATIONS", "NORMAL_DISPLACEMENTS", "TENSIONS", "mesh_energy_density"]
 
 #: the tangents of :meth:`AleShellModel.stability` (module docstring, "Stability")
 STABILITY_TANGENTS = ("reduced", "penalty")
 #: the mesh energies of :func:`mesh_energy_density`
 MESH_EQUATIONS = ("harmonic", "stretched", "winslow", "normal")
+#: what the "normal" mesh equation holds along N̂ (:meth:`AleShellModel._mesh_displacement`)
+NORMAL_DISPLACEMENTS = ("total", "step")
 #: k_r of :class:`RingRule` (pN/nm; ``fem.ring_stiffness``'s default: why 1e4 there)
 RING_STIFFNESS = 1e4
 #: the tension of :class:`AleShellModel` (module docstring, "Tension"): σ given, or the area fixed
@@ -489,6 +502,10 @@ class AleShellModel(ShellModel):
         # rows are exactly zero, so the slaving's transfer would add nothing (and cost a matrix per step)
         self._slaved = bool(slaved_midedges) and mesh_equation != "normal"
         self._mesh_equation = mesh_equation
+        self._normal_displacement = str(getattr(fem_options, "normal_displacement", "total"))
+        if self._normal_displacement not in NORMAL_DISPLACEMENTS:
+            raise ValueError(f"normal_displacement must be one of {NORMAL_DISPLACEMENTS}, "
+                             f"got {self._normal_displacement!r}")
         self._mesh_length = float(mesh_length)
         self._stability_tangent = None
         self.set_stability_tangent(stability_tangent)
@@ -630,7 +647,8 @@ class AleShellModel(ShellModel):
         # NewtonSolver's ``extra``, or the nodal SlavedMeshEquation)
         mesh_energy = mesh_energy_density(self._mesh_equation, x, ufl.SpatialCoordinate(mesh),
                                           self._build_stretch(x, kin, dx), self._mesh_length,
-                                          displacement=u, reference_density=ref.area_density, cell_size=h_cell)
+                                          displacement=self._mesh_displacement(u),
+                                          reference_density=ref.area_density, cell_size=h_cell)
         # "normal" is a nodal condition: integrated at the vertices only (the P2 mass matrix, with the mid-edge
         # nodes on their chords, acts on the vertices as a graph Laplacian, zero row sums: a soft mode again)
         dx_mesh = (ufl.Measure("dx", domain=mesh, metadata={"quadrature_rule": "vertex", "quadrature_degree": 1})
@@ -661,6 +679,17 @@ class AleShellModel(ShellModel):
         q = ufl.TestFunction(self.V_dg0)
         self._cell_H = compat.form(kin.mean_curvature * kin.area_density * q * dx)
         self._cell_A = compat.form(kin.area_density * q * dx)
+
+    def _mesh_displacement(self, u):
+        """The displacement the "normal" mesh equation holds along N̂: u itself (``normal_displacement``
+        "total", from the reference X0) or u − u_a (``"step"``), u_a the state at the last :meth:`accept`
+        (:attr:`accepted_displacement`), so that moving N̂ there leaves the mesh rows at zero (module
+        docstring, "The normal mesh equation on the step")."""
+        self.accepted_displacement = None
+        if self._normal_displacement == "total" or self._mesh_equation != "normal":
+            return u
+        self.accepted_displacement = fem.Function(self.V_u)
+        return u - self.accepted_displacement
 
     def _build_stretch(self, x, kin, dx):
         """The chart stretch a = 1 + β (r/ℓ)² of the "stretched" mesh energy (None for "harmonic").
@@ -729,7 +758,11 @@ class AleShellModel(ShellModel):
 
     # ------------------------------------------------------------- solving
     def accept(self):
-        """The splitting field N̂ becomes the current state's normal (nodal values, P2)."""
+        """The splitting field N̂ becomes the current state's normal (nodal values, P2); with
+        ``normal_displacement`` "step" the current displacement becomes the one the mesh rows hold
+        (:meth:`_mesh_displacement`)."""
+        if self.accepted_displacement is not None:
+            self.accepted_displacement.x.array[:] = self.w.x.array
         n = self._projected_normal()
         self._horizontal_near_ring(n)
         self._free_direction_at_partial_nodes(n)

@@ -285,7 +285,7 @@ class _ResidualShift:
         """The shift is constant: nothing to add."""
 
 
-def settle(model, load: float, first: float = 0.5, smallest: float = 1.0 / 64.0):
+def settle(model, load: float, first: float = 0.5, smallest: float = 1.0 / 64.0, flow=None):
     """Solve a remeshed ``model`` at ``load`` from its transferred state, by the Newton homotopy
 
         F(u, P) − (1 − τ) F₀ = 0,   τ: 0 → 1,
@@ -298,6 +298,13 @@ def settle(model, load: float, first: float = 0.5, smallest: float = 1.0 / 64.0)
     Why: measured on the quick tube, the transferred state's residual grows as the neck narrows (68 pN at a
     collar radius of 12.5 nm, 185 pN at 8 nm) and from 8 nm on a plain Newton solve diverges (its first update
     raises ‖F‖ to 2300 pN); the homotopy removes F₀ in steps (τ = ½, 1 first; halved on a failure).
+
+    ``flow`` (:class:`solvers.relaxation.RelaxationRules`, or None): where the homotopy fails, the viscous
+    flow of :func:`solvers.relaxation.relax` from the transferred state instead, to a frictionless equilibrium
+    (then the model's own solve at ``load``). Why: on a soft branch the homotopy path can turn back in τ (a
+    fold: measured on the CI tube's buckled branch at a collar radius of 18.13 nm, where the remeshed state's
+    softest mode, θ ≈ 2e-4 pN/nm³, carries F₀; the homotopy stopped at τ = 0.859 at an unstable state,
+    benchmarks/ale3d.md), while each flow step descends in energy and follows no parameter that can fold.
     """
     import dataclasses
 
@@ -306,6 +313,7 @@ def settle(model, load: float, first: float = 0.5, smallest: float = 1.0 / 64.0)
     newton = model.newton
     model.set_load(load)
     model.accept()
+    transferred = model.save()
     residual = newton.vector.duplicate()
     newton._assemble_residual(newton.snes, compat.petsc_vec(model.w), residual)
     shift = _ResidualShift(residual)
@@ -324,10 +332,24 @@ def settle(model, load: float, first: float = 0.5, smallest: float = 1.0 / 64.0)
             step *= 0.5
             log.info("settle: the homotopy step to τ = %.4g failed (%s); step %.4g", target, result.reason_name, step)
             if step < smallest:
-                return dataclasses.replace(result, iterations=iterations + result.iterations)
+                break
     finally:
         newton.nodal = tuple(term for term in newton.nodal if term is not shift)
         residual.destroy()
+    if tau < 1.0:
+        failed = dataclasses.replace(result, iterations=iterations + result.iterations)
+        if flow is None:
+            return failed
+        from solvers.relaxation import relax
+
+        model.restore(transferred)
+        relaxed = relax(model, flow, stable=False)
+        log.info("settle: the homotopy stopped at τ = %.4g; the flow from the transferred state %s after %d "
+                 "steps (largest normal motion %.3f nm)", tau, "converged" if relaxed.converged else
+                 "FAILED (" + relaxed.reason + ")", relaxed.steps, relaxed.travel)
+        iterations += sum(entry["iterations"] for entry in relaxed.history)
+        if not relaxed.converged:
+            return dataclasses.replace(failed, iterations=iterations)
     result = model.solve_at(load)
     return dataclasses.replace(result, iterations=iterations + result.iterations)
 
@@ -346,15 +368,17 @@ class RemeshingPath:
     last converged state, on the old mesh, is kept). :attr:`model` is the current model, :attr:`remeshes`
     one dict per remesh (load, dofs, Newton iterations, time), :attr:`failed_remeshes` one per new mesh
     that did not converge (load, why, dofs, reason, time); ``on_remesh(old, new)`` is called after each
-    remesh, before the next step.
+    remesh, before the next step; ``flow``: :func:`settle`'s fallback (None: none).
 
     Why the retry: the cap's off-axis buckled neck (benchmarks/neck3d_cap.md) reached the quality bound at a
     collar radius of 13.68 nm, where the new mesh's homotopy did not converge, and the run stopped there
     although the old mesh still converged (its element quality 0.45).
     """
 
-    def __init__(self, model, remesh, needs_remesh, on_remesh=None, max_remeshes: int = 100, retry_steps: int = 2):
+    def __init__(self, model, remesh, needs_remesh, on_remesh=None, max_remeshes: int = 100, retry_steps: int = 2,
+                 flow=None):
         self.model = model
+        self.flow = flow
         self._remesh = remesh
         self._needs_remesh = needs_remesh
         self._on_remesh = on_remesh
@@ -373,7 +397,7 @@ class RemeshingPath:
             raise ContinuationError(f"remesh at load {load:.6g}: {self.max_remeshes} remeshes already (max_remeshes)")
         start = time.perf_counter()
         new = self._remesh(self.model)
-        result = settle(new, load)
+        result = settle(new, load, flow=self.flow)
         if not result.converged:
             self.failed_remeshes.append({"load": load, "why": why, "dofs": new.num_dofs,
                                          "reason": getattr(result, "reason_name", "diverged"),

@@ -604,6 +604,7 @@ def _trace_path(cfg, run, model, first_iterations: int, r0: float, follow: str, 
     steps = natural_parameter(model, from_value, stop_value, rules, easy_iterations=k.easy_iterations,
                               after_step=after_step)
     if cfg.fem.formulation == "ale" and cfg.fem.remesh_quality > 0.0:
+        from solvers.relaxation import RelaxationRules
         from solvers.remesh import RemeshingPath, remesh
 
         size, f = _size_of_distance(cfg), cfg.fem
@@ -644,7 +645,8 @@ def _trace_path(cfg, run, model, first_iterations: int, r0: float, follow: str, 
         path = RemeshingPath(model, lambda current: remesh(current, size, f.neck_elements_around, f.remesh_transfer,
                                                            f.mesh_symmetry, slaved_midedges=f.remesh_slaved_midedges,
                                                            mesh_equation=f.remesh_mesh_equation)[0],
-                             needs_remesh, on_remesh)
+                             needs_remesh, on_remesh,
+                             flow=RelaxationRules(initial=f.remesh_flow) if f.remesh_flow > 0.0 else None)
         if branch is not None:
             path.remeshes = [dict(r) for r in branch.remeshes]
         steps = path.steps(from_value, stop_value, rules, after_step=after_step,

@@ -143,7 +143,7 @@ def test_remeshing_path_hands_the_hook_the_index_across_remeshes(monkeypatch):
     class Toy(TwoBranches):
         num_dofs = 1
 
-    monkeypatch.setattr(remesh, "settle", lambda new, load: new.solve_at(load))
+    monkeypatch.setattr(remesh, "settle", lambda new, load, **_: new.solve_at(load))
     seen = []
 
     def hook(step):
@@ -165,7 +165,7 @@ def test_remeshing_path_does_not_remesh_after_the_last_step(monkeypatch):
     class Toy(TwoBranches):
         num_dofs = 1
 
-    monkeypatch.setattr(remesh, "settle", lambda new, load: new.solve_at(load))
+    monkeypatch.setattr(remesh, "settle", lambda new, load, **_: new.solve_at(load))
     path = remesh.RemeshingPath(Toy(), lambda old: Toy(), lambda model: True)
     loads = [step.load for step in path.steps(0.0, 3.0, StepRules(1.0, 0.1, 1.0))]
     assert loads == [1.0, 2.0, 3.0]
@@ -185,7 +185,7 @@ def test_remeshing_path_passes_easy_iterations_on(monkeypatch):
             result = super().solve_at(t)
             return _Result(result.converged, iterations=6)
 
-    monkeypatch.setattr(remesh, "settle", lambda new, load: new.solve_at(load))
+    monkeypatch.setattr(remesh, "settle", lambda new, load, **_: new.solve_at(load))
     sizes = {}
     for easy in (4, 8):
         path = remesh.RemeshingPath(Slow(), lambda old: Slow(), lambda model: False)
@@ -214,7 +214,7 @@ def test_remeshing_path_goes_on_on_the_old_mesh_when_a_quality_remesh_fails(monk
         return built[-1]
 
     # the first two new meshes do not converge, the third does
-    monkeypatch.setattr(remesh, "settle", lambda new, load: _Result(len(built) > 2))
+    monkeypatch.setattr(remesh, "settle", lambda new, load, **_: _Result(len(built) > 2))
     first = Toy()
     path = remesh.RemeshingPath(first, new_mesh, lambda model: True, retry_steps=2)
     loads = [step.load for step in path.steps(0.0, 6.0, StepRules(1.0, 0.1, 1.0))]
@@ -224,7 +224,7 @@ def test_remeshing_path_goes_on_on_the_old_mesh_when_a_quality_remesh_fails(monk
     assert path.model is built[2] and first.x == 5.0                    # the old model went on to 5
 
     # after failed steps: no retry, the path stops with the reason
-    monkeypatch.setattr(remesh, "settle", lambda new, load: _Result(False))
+    monkeypatch.setattr(remesh, "settle", lambda new, load, **_: _Result(False))
     path = remesh.RemeshingPath(Toy(fail_at={2.0, 1.5, 1.25, 1.125}), new_mesh, lambda model: False)
     with pytest.raises(ContinuationError, match="failed steps.*did not converge"):
         list(path.steps(0.0, 3.0, StepRules(1.0, 0.1, 1.0, max_failures=4)))
