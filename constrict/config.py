@@ -793,9 +793,10 @@ class Neck3dFemSection:
                                    '2 and 0.5 nm steps without passes, +1.18 % with them); 0: none (the tube configs)')
     normal_displacement: str = param("total", type=str, choices=("total", "step"),
                                      doc='"ale", mesh equation "normal": the nodes\' displacement held along N̂ '
-                                         '(no tangential part): "total" (from the reference) or "step" (from the '
-                                         'last converged state, so moving N̂ there leaves the mesh rows at zero; '
-                                         'solvers/ale3d.py, "The normal mesh equation on the step")')
+                                         '(no tangential part): "total" (from the reference) or "step" (from an '
+                                         'anchor moved at each converged state so that the rows keep their '
+                                         'tangential force and drop the step\'s motion along N̂; solvers/ale3d.py, '
+                                         '"The normal mesh equation on the step")')
     normal_rtol: float = param(1e-5, type=float, gt=0.0, le=1e-2,
                                doc='"ale": normal_passes stop once the response (pressure or collar radius) changed '
                                    "less than this (relative) in the last one")

@@ -100,16 +100,21 @@ quick base at a collar radius of 20 nm (benchmarks/neck3d_base.md): 2 nm steps +
 +1.14 % from the axisymmetric line load without passes; both +1.18 % with them (2–3 Newton iterations a pass).
 On the tube, whose normal turns less under the band, the effect is 2e-4 after a 1 nm step.
 
-The normal mesh equation on the step. The "normal" mesh equation (:func:`mesh_energy_density`) holds
-the vertices' displacement free of any part across N̂; ``fem.normal_displacement`` says which
-displacement: "total", u from the reference X0, or "step", u − u_a from the state u_a at the last
-:meth:`accept`. With "total" every move of N̂ at :meth:`accept` gives the mesh rows a residual
-(|u| times the angle N̂ turned), which the next step must remove by sliding the nodes across the
-surface; on the tube's buckled branch, where the neck had moved 1.4 nm and the branch is soft, that
-residual was 40.6 pN at the start of every step, whatever its size, and the first update of the step
-raised |F| to 2287 pN (benchmarks/ale3d.md). With "step" the mesh rows start each step at zero and
-each step moves the vertices along the N̂ of its start; the mesh then depends on the path, as the
-tangential placement of any ALE mesh does, and the remesh trigger keeps its quality.
+The normal mesh equation on the step. The "normal" mesh equation (:func:`mesh_energy_density`) holds the
+vertices free of motion across N̂; ``fem.normal_displacement`` says of which displacement. "total": u, from
+the reference X0. "step": u − u_a, the anchor u_a moved at each :meth:`accept` to u − t, t = (I − N̂N̂ᵀ)(u − u_a)
+with the N̂ of the step just converged (:meth:`_carry_mesh_offset`). So at :meth:`accept` the mesh rows
+keep their force (t balances the physics rows' tangential part at the vertices) and drop the step's
+motion along N̂, which with "total" turns tangential when N̂ does: the rows then jump by |u| times the
+angle N̂ turned. On the tube's buckled branch, where the neck had moved 1.4 nm and the branch is soft, that
+jump was 40.6 pN at the start of every step, whatever its size, and the step's first update raised |F| to
+2287 pN (benchmarks/ale3d.md). Measured on the CI tube's round path (20 → 19.25 nm in 0.25 nm steps):
+at each accept the mesh rows change by 0.13 %, 0.23 %, 2.3 % ("total": 2.4 %, 300 %, 150 %), the line
+loads within 4.3e-4 of "total"'s. An anchor u_a = u (t dropped) is not enough: the rows then lose their
+balancing force at every accept, and the vertices creep by the tangential leak over the rows' stiffness
+each step (measured: viscous flows from the buckled branch's saddles, an accept per flow step, failed
+after 6–9 steps at any friction). The mesh then depends on the path, as any ALE mesh's tangential
+placement does; the remesh trigger keeps its quality.
 
 The collar ring's nodes follow a rule too (:class:`RingRule`: at the collar's height z_c): radius
 control holds their mean radius, and the band acts at the current height, so the ring must stay
@@ -485,6 +490,8 @@ class AleShellModel(ShellModel):
     The collar dict's ``position`` is the band's height z_c (nm).
     """
 
+    warn_unsettled_passes = True
+
     def __init__(self, chart, embedding, coordinate, membrane, fem_options, edges: dict, collar: dict,
                  comm=None, mesh_stiffness: float = 1.0, tangential_stiffness: float = 100.0,
                  midedge_stiffness: float = 100.0, stability_tangent: str = "reduced",
@@ -681,15 +688,15 @@ class AleShellModel(ShellModel):
         self._cell_A = compat.form(kin.area_density * q * dx)
 
     def _mesh_displacement(self, u):
-        """The displacement the "normal" mesh equation holds along N̂: u itself (``normal_displacement``
-        "total", from the reference X0) or u − u_a (``"step"``), u_a the state at the last :meth:`accept`
-        (:attr:`accepted_displacement`), so that moving N̂ there leaves the mesh rows at zero (module
-        docstring, "The normal mesh equation on the step")."""
-        self.accepted_displacement = None
+        """The displacement the "normal" mesh equation holds free of any part across N̂: u itself
+        (``normal_displacement`` "total", from the reference X0) or u − u_a ("step"), u_a the anchor
+        (:attr:`mesh_anchor`) that :meth:`accept` moves (module docstring, "The normal mesh
+        equation on the step")."""
+        self.mesh_anchor = None
         if self._normal_displacement == "total" or self._mesh_equation != "normal":
             return u
-        self.accepted_displacement = fem.Function(self.V_u)
-        return u - self.accepted_displacement
+        self.mesh_anchor = fem.Function(self.V_u)
+        return u - self.mesh_anchor
 
     def _build_stretch(self, x, kin, dx):
         """The chart stretch a = 1 + β (r/ℓ)² of the "stretched" mesh energy (None for "harmonic").
@@ -759,14 +766,24 @@ class AleShellModel(ShellModel):
     # ------------------------------------------------------------- solving
     def accept(self):
         """The splitting field N̂ becomes the current state's normal (nodal values, P2); with
-        ``normal_displacement`` "step" the current displacement becomes the one the mesh rows hold
-        (:meth:`_mesh_displacement`)."""
-        if self.accepted_displacement is not None:
-            self.accepted_displacement.x.array[:] = self.w.x.array
+        ``normal_displacement`` "step" the mesh rows' anchor moves first (:meth:`_carry_mesh_offset`)."""
+        if self.mesh_anchor is not None:
+            self._carry_mesh_offset()
         n = self._projected_normal()
         self._horizontal_near_ring(n)
         self._free_direction_at_partial_nodes(n)
         self._update_stretch()
+
+    def _carry_mesh_offset(self):
+        """u_a ← u − t, t = (I − N̂N̂ᵀ)(u − u_a) with the N̂ of the step just converged (nodal; before N̂ moves):
+        the "step" normal mesh equation's rows keep the tangential offset t that balances the physics rows'
+        tangential part at the vertices, and lose the step's motion along N̂ (module docstring, "The normal
+        mesh equation on the step"). Local: the nodal arrays, ghosts included."""
+        u = self.w.x.array.reshape(-1, 3)
+        anchor = self.mesh_anchor.x.array.reshape(-1, 3)
+        n = self.N.x.array.reshape(-1, 3)
+        d = u - anchor
+        anchor[:] = u - (d - np.einsum("ij,ij->i", d, n)[:, None] * n)
 
     def _projected_normal(self) -> np.ndarray:
         """The current state's normal, L2-projected onto [P2]³ and made unit at the nodes, into N̂; returns

@@ -244,6 +244,10 @@ class ShellModel:
     collar : dict of :class:`CollarLoad`'s keyword arguments (position, width, ...).
     """
 
+    #: warn when :meth:`equilibrate`'s passes run out above their tolerance (the shear passes' creep is
+    #: expected: off here; the ALE model's normal passes have a fixed point to reach: on there)
+    warn_unsettled_passes = False
+
     def __init__(self, chart, embedding, coordinate, membrane, fem_options, edges: dict,
                  collar: dict, comm=None, initial_tension=None):
         from mpi4py import MPI
@@ -686,6 +690,12 @@ class ShellModel:
             previous = current
             if self.relax_change <= self.relax_rtol:
                 break
+        else:
+            if self.warn_unsettled_passes and self.relax_passes and self.relax_change > self.relax_rtol:
+                # the step is a converged solve; its passes did not reach their fixed point (relax_change says how far)
+                log.warning("%s passes: %d ran out with the response still changing by %.2e (> %.2e); the step "
+                            "is kept with that change recorded", self.relax_name, self.relax_passes,
+                            self.relax_change, self.relax_rtol)
         # converged with the shear reference of its last pass (kept: the residual is the solver's)
         return result
 

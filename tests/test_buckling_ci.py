@@ -131,18 +131,18 @@ def test_ci_study_with_both_paths_branches_the_stable_one_at_the_last_stable_sta
         assert entry["line_load_pN_per_nm_ratio"] < 0.97 and entry["energy_rise_ratio"] < 1.0
 
 
-def test_the_normal_mesh_equation_on_the_step_moves_the_vertices_along_the_normal(ci_run):
+def test_the_normal_mesh_equation_on_the_step_keeps_its_rows_across_accept(ci_run):
     """``fem.normal_displacement = "step"`` (solvers/ale3d.py, "The normal mesh equation on the step"): the
-    mesh rows hold the step's displacement, not the total one, free of any part across N̂. On the CI tube,
-    radius control 20 → 19.753 → 19.503 nm: (1) :meth:`accept` leaves those rows at zero; (2) each step
-    moves every free vertex off the collar ring along the N̂ of its start only; (3) the physics is the
-    "total" run's: the line loads within 1e-3 of the CI study's rows (the two meshes differ in their
-    tangential placement only)."""
+    mesh rows hold u − u_a free of any part across N̂, u_a moved at each :meth:`accept` so that the rows keep
+    their tangential force and drop the step's motion along N̂. On the CI tube, radius control 20 → 19.253
+    nm in 0.25 nm steps (the CI study's): at each step's accept the mesh rows change by less than 5 % of
+    their norm (measured 0.13 %, 0.23 %, 2.3 %; with "total" 2.4 %, 300 %, 150 %: the total displacement's
+    normal part turning with N̂), and the line loads are the "total" study's within 1e-3 (measured 1e-5,
+    1e-4, 4.3e-4: the meshes differ in their tangential placement only)."""
     import dolfinx.fem.petsc as fem_petsc
     import numpy as np
     from petsc4py import PETSc
 
-    from constrict import compat
     from constrict.config import load_config
     from studies import neck3d
 
@@ -151,31 +151,26 @@ def test_the_normal_mesh_equation_on_the_step_moves_the_vertices_along_the_norma
     model = neck3d.build_model(cfg)
     assert model.solve_at(0.0).converged
     model.set_control("radius")
-    vertices = np.unique(compat.cell_dofs(model.V_u)[:, :3])
-    owned = model.V_u.dofmap.index_map.size_local
-    held = np.concatenate([np.asarray(model.fixed_dofs) // 3, model._ring_nodes])
-    free = np.setdiff1d(vertices[vertices < owned], held)
 
-    def mesh_rows_norm():
+    def mesh_rows():
         b = fem_petsc.assemble_vector(model.mesh_forms[0])
         b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
-        norm = b.norm()
-        b.destroy()
-        return norm
+        fem_petsc.set_bc(b, model.bcs, None, 0.0)
+        return b
 
-    start, across, loads = model.ring_radius(), [], {}
-    for target in (start - 0.25, start - 0.5):
-        before = model.w.x.array.copy().reshape(-1, 3)
-        model.accept()                     # as the step's own start does (equilibrate)
-        assert mesh_rows_norm() == 0.0                                               # (1)
-        n_hat = model.N.x.array.reshape(-1, 3)[free].copy()
+    changes, loads = [], {}
+    for r in rows[1:4]:
+        target = float(r["collar_radius_nm"])
+        before = mesh_rows()
+        model.accept()                        # as the step's own start does (equilibrate)
+        after = mesh_rows()
+        after.axpy(-1.0, before)
+        changes.append(after.norm() / before.norm())
+        before.destroy()
+        after.destroy()
         assert model.solve_at(target).converged
-        du = (model.w.x.array.reshape(-1, 3) - before)[free]
-        part = du - np.einsum("ij,ij->i", du, n_hat)[:, None] * n_hat
-        across.append(float(np.linalg.norm(part, axis=1).max()))
-        loads[round(target, 6)] = model.collar.line_load
-    print(f"largest free vertex motion across N̂, per step: {across} nm; line loads {loads} pN/nm")
-    assert max(across) < 1e-9                                                         # (2)
-    for r in rows[1:3]:                                                               # (3)
-        radius = round(float(r["collar_radius_nm"]), 6)
-        assert loads[radius] == pytest.approx(float(r["line_load_pN_per_nm"]), rel=1e-3)
+        loads[target] = (model.collar.line_load, float(r["line_load_pN_per_nm"]))
+    print(f"mesh rows' relative change at accept: {np.round(changes, 5)}; line loads (step, total): {loads}")
+    assert max(changes) < 0.05
+    for mine, shipped in loads.values():
+        assert mine == pytest.approx(shipped, rel=1e-3)
