@@ -309,6 +309,7 @@ def settle(model, load: float, first: float = 0.5, smallest: float = 1.0 / 64.0,
     import dataclasses
 
     from constrict import compat
+    from solvers.newton import NewtonResult
 
     newton = model.newton
     model.set_load(load)
@@ -350,6 +351,9 @@ def settle(model, load: float, first: float = 0.5, smallest: float = 1.0 / 64.0,
         iterations += sum(entry["iterations"] for entry in relaxed.history)
         if not relaxed.converged:
             return dataclasses.replace(failed, iterations=iterations)
+        # the flow ended with a converged solve of the model itself at ``load``: no second one (measured on the
+        # CI tube's buckled branch at 18.38 nm, one from there, with N̂ moved to that state, diverged)
+        return NewtonResult(True, iterations, 2, model.residual_norm())
     result = model.solve_at(load)
     return dataclasses.replace(result, iterations=iterations + result.iterations)
 
