@@ -763,6 +763,11 @@ class Neck3dFemSection:
                                    'flow of solvers/relaxation.py with this initial friction (solvers/remesh.py '
                                    'settle: the homotopy can fold on a soft buckled branch); 0: no flow, the remesh '
                                    'fails')
+    step_flow: float = param(0.0, type=float, units="pN/nm³", ge=0.0, le=1e3,
+                             doc='"ale": where a step\'s Newton solve fails, reach the step\'s load by the viscous flow '
+                                 'of solvers/relaxation.py from the step\'s start instead, with this initial friction '
+                                 '(solvers/ale3d.py, "Steps by a flow": on a soft buckled branch every step size '
+                                 'failed from one state); 0: no flow, the step fails')
     remesh_transfer: str = param("field", type=str, choices=("field", "profile"),
                                  doc='"ale": how a remesh moves the surface: "field" (the discrete surface itself, '
                                      'any shape) or "profile" (its mean meridian revolved: exactly round)')

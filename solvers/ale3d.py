@@ -116,6 +116,14 @@ each step (measured: viscous flows from the buckled branch's saddles, an accept 
 after 6–9 steps at any friction). The mesh then depends on the path, as any ALE mesh's tangential
 placement does; the remesh trigger keeps its quality.
 
+Steps by a flow. On the tube's buckled branch the softest mode has θ ≈ 1e-4 pN/nm³ (the round tube's
+2.6e-2), and from a state there every step failed, whatever its size, its first update large along that
+mode ("residual not finite", or a failed factorization; measured on the 4/1 nm mesh at 18.50 nm).
+``fem.step_flow`` c₀ > 0 makes such a step a viscous flow instead (:func:`solvers.relaxation.relax`:
+implicit Euler steps c M Δu + F = 0 under the step's constraints, the friction lowered as the flow
+settles, then a frictionless solve): J + cM damps the soft mode, and the step ends at an equilibrium of
+the model itself, as a Newton step does.
+
 The collar ring's nodes follow a rule too (:class:`RingRule`: at the collar's height z_c): radius
 control holds their mean radius, and the band acts at the current height, so the ring must stay
 under the band, whatever the mesh equation does along the tube.
@@ -136,6 +144,8 @@ control (the bordered constraint).
 """
 from __future__ import annotations
 
+import dataclasses
+import logging
 import math
 
 import numpy as np
@@ -145,12 +155,14 @@ import dolfinx.fem.petsc as fem_petsc
 from petsc4py import PETSc
 
 from constrict import compat
-from solvers.newton import Border, NewtonSolver, assemble_scalar
+from solvers.newton import Border, NewtonResult, NewtonSolver, assemble_scalar
 from solvers.split_forms import SplitBilinearForm
 from solvers.shell3d import (PETSC_PREFIX, BandLoad, ShellModel, chart_measures, collar_measure, element_sizes,
                              shell_surface)
 from weakforms import collar as collar_band
 from weakforms import helfrich as hf
+
+log = logging.getLogger(__name__)
 
 __all__ = ["SpatialCollar", "MidEdgeRule", "RingRule", "AleShellModel", "SlavedMeshEquation", "STABILITY_TANGENTS",
            "turn_towards",
@@ -540,6 +552,8 @@ class AleShellModel(ShellModel):
         self.relax_passes = int(getattr(fem_options, "normal_passes", 0))
         self.relax_rtol = float(getattr(fem_options, "normal_rtol", 1e-5))
         self.relax_name = "normal"
+        # a failed step's fallback (equilibrate): the viscous flow with this initial friction (pN/nm³; 0: none)
+        self._step_flow = float(getattr(fem_options, "step_flow", 0.0))
         self._area_gradient = None
         self._area_border = (Border(self.tension, self.tension_load_form, self._area_constraint,
                                     ctol=1e-10 * self.reference_area, name="area")
@@ -862,6 +876,27 @@ class AleShellModel(ShellModel):
         horizontal[flat] = n[flat]
         horizontal[~flat] /= length[~flat, None]
         turn_towards(n, x, ring, self._ring_blend, lambda nearest: horizontal.copy())
+
+    def solve_at(self, load: float, line_search: str | None = None) -> NewtonResult:
+        """:meth:`ShellModel.solve_at`; where it fails and ``fem.step_flow`` c₀ > 0, the viscous flow of
+        :func:`solvers.relaxation.relax` from the step's start instead, at ``load``, to an equilibrium of the
+        model itself (the flow's last, frictionless solve; module docstring, "Steps by a flow"). Collective."""
+        self.set_load(load)
+        start = self.save()
+        result = self.equilibrate(line_search)
+        if result.converged or self._step_flow <= 0.0:
+            return result
+        from solvers.relaxation import RelaxationRules, relax
+
+        self.restore(start)
+        flow = relax(self, RelaxationRules(initial=self._step_flow), stable=False)
+        log.info("step by a flow (Newton: %s): %s after %d steps, largest normal motion %.3f nm",
+                 result.reason_name, "converged" if flow.converged else "FAILED (" + flow.reason + ")", flow.steps,
+                 flow.travel)
+        if not flow.converged:
+            self.restore(start)
+            return dataclasses.replace(result, failure=f"{result.reason_name}; the step's flow: {flow.reason}")
+        return NewtonResult(True, sum(entry["iterations"] for entry in flow.history), 2, self.residual_norm())
 
     def _step_state(self):
         """The splitting field N̂ (saved and restored with the state)."""
