@@ -552,7 +552,7 @@ class AleShellModel(ShellModel):
         self.relax_passes = int(getattr(fem_options, "normal_passes", 0))
         self.relax_rtol = float(getattr(fem_options, "normal_rtol", 1e-5))
         self.relax_name = "normal"
-        # a failed step's fallback (equilibrate): the viscous flow with this initial friction (pN/nm³; 0: none)
+        # a failed step's fallback (solve_at): the viscous flow with this initial friction (pN/nm³; 0: none)
         self._step_flow = float(getattr(fem_options, "step_flow", 0.0))
         self._area_gradient = None
         self._area_border = (Border(self.tension, self.tension_load_form, self._area_constraint,
@@ -921,12 +921,16 @@ class AleShellModel(ShellModel):
         return assemble_scalar(self.scalar_forms["area"]) - self.reference_area, g
 
     def save(self):
-        return super().save(), float(self.tension.value)
+        """As :meth:`ShellModel.save`, with the tension and the "step" mesh rows' anchor (:meth:`_carry_mesh_offset`)."""
+        anchor = None if self.mesh_anchor is None else self.mesh_anchor.x.array.copy()
+        return super().save(), float(self.tension.value), anchor
 
     def restore(self, snapshot):
-        state, tension = snapshot
+        state, tension, anchor = snapshot
         super().restore(state)
         self.tension.value = tension
+        if anchor is not None:
+            self.mesh_anchor.x.array[:] = anchor
 
     def shear_force_norm(self) -> float:
         """No shear stabilisation in ALE: not applicable (nan)."""

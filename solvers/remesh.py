@@ -300,8 +300,8 @@ def settle(model, load: float, first: float = 0.5, smallest: float = 1.0 / 64.0,
     raises ‖F‖ to 2300 pN); the homotopy removes F₀ in steps (τ = ½, 1 first; halved on a failure).
 
     ``flow`` (:class:`solvers.relaxation.RelaxationRules`, or None): where the homotopy fails, the viscous
-    flow of :func:`solvers.relaxation.relax` from the transferred state instead, to a frictionless equilibrium
-    (then the model's own solve at ``load``). Why: on a soft branch the homotopy path can turn back in τ (a
+    flow of :func:`solvers.relaxation.relax` from the transferred state instead, to an equilibrium of the model
+    itself at ``load`` (the flow's last, frictionless solve). Why: on a soft branch the homotopy path can turn back in τ (a
     fold: measured on the CI tube's buckled branch at a collar radius of 18.13 nm, where the remeshed state's
     softest mode, θ ≈ 2e-4 pN/nm³, carries F₀; the homotopy stopped at τ = 0.859 at an unstable state,
     benchmarks/ale3d.md), while each flow step descends in energy and follows no parameter that can fold.
