@@ -174,3 +174,32 @@ def test_the_normal_mesh_equation_on_the_step_keeps_its_rows_across_accept(ci_ru
     assert max(changes) < 0.05
     for mine, shipped in loads.values():
         assert mine == pytest.approx(shipped, rel=1e-3)
+
+
+@pytest.mark.slow       # about 15 minutes: the buckled branch's flows and stability checks
+def test_ci_stable_path_goes_on_along_the_soft_branch_with_the_step_rows_and_flows(run_constrict, tmp_path):
+    """The CI tube's stable path to 18.0 nm with the mesh rows on the step and the steps and remeshes that
+    Newton cannot do reached by flows (``fem.normal_displacement = "step"``, ``fem.step_flow``,
+    ``fem.remesh_flow``; benchmarks/ale3d.md, "The buckled branch past 18.75 nm"): the run ends without a
+    failure, every recorded state is stable, the n = 2 saddle is left at 19.003 nm, and from there the neck
+    is flattened (n = 2 amplitude above 0.04 from 18.75 nm on) and needs less line load than the
+    axisymmetric round path (measured 0.918, 0.848, 0.805, 0.777 of it at 18.75, 18.5, 18.25, 18.0 nm)."""
+    res = run_constrict(["neck3d_buckling_ci", "--set", 'control.follow="stable"', "--set", "control.radius_min=18.0",
+                         "--set", 'fem.normal_displacement="step"', "--set", "fem.step_flow=0.01",
+                         "--set", "fem.remesh_flow=0.01"], tmp_path / "run", timeout=3600)
+    assert res.returncode == 0, res.stderr[-3000:]
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    with open(tmp_path / "run" / "series_3d.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert summary["stopped"] == ""
+    assert float(rows[-1]["collar_radius_nm"]) == pytest.approx(18.0, abs=1e-6)
+    assert all(r["stable"] == "1" for r in rows)
+    exits = summary["saddle_exits"]
+    assert exits[0]["mode_n"] == 2 and exits[0]["collar_radius_nm"] == pytest.approx(19.003, abs=1e-3)
+    bounds = {18.75: 0.93, 18.5: 0.86, 18.25: 0.82, 18.0: 0.79}
+    for r in rows:
+        radius = float(r["collar_radius_nm"])
+        if radius < 18.8:
+            assert float(r["mode2_amplitude"]) > 0.04
+            ratio = float(r["line_load_pN_per_nm"]) / float(r["axisym_line_load_pN_per_nm"])
+            assert ratio < bounds[min(at for at in bounds if at >= radius - 0.01)]     # the nearest bound above
