@@ -474,20 +474,21 @@ def test_short_tube_relaxes_onto_the_buckled_branch():
 
 def test_buckling_quick_study_finds_the_bifurcation_and_follows_both_paths(run_constrict, tmp_path):
     """`constrict run neck3d_buckling_quick` (issue #8's quick study, on the 8-fold symmetric mesh, follow =
-    "both"; measured 61 min with two other runs and two test suites beside it, slow for its ALE JIT and its
-    stability checks). The round path (measured 7.2 min): stays round (n = 2 amplitude below 1e-12), is stable down to one critical point, located by bisection
-    and the secant of θ (measured 19.0275 nm, line load 4.3821 pN/nm, Λ −4.127 pN/nm; critical.py on the same
-    mesh: 19.02755 nm, 4.38205), a symmetry-breaking one (n = 2 at both ends of the bracket), and unstable
-    below it. The stable path starts from the round path's last stable state before it and takes over
-    its critical point; its saddle (19.0012 nm) is left by the viscous flow along n = 2 (measured 12 steps), and every later saddle too
-    (measured: one, at 18.25 nm, along n = 1, a second critical point in [18.251, 18.267] nm: the neck moves
-    sideways, its ring centroid 1.05 nm off the axis); every recorded state is stable, and from the critical
-    point on flattened (n = 2 amplitude above 0.04), needing less collar load than the round path at the same
-    collar radius (against the 3D round path: measured 0.884 at 18.75 nm, 0.820 at 18.5, 0.765 at 18.25,
-    0.711 at 18.0; against the axisymmetric one 0.918, 0.849, 0.791, 0.734) and with a lower rise of the
-    internal energy continued across the stable path's remeshes (0.937 of the round path's at 18.75 nm,
-    0.891 at 18.5, 0.858 at 18.25, 0.825 at 18.05: the jumps estimated from the work balance of a run made
-    before the column existed, benchmarks/ale3d.md; uncorrected 0.937, 0.939, 0.896, 0.882)."""
+    "both", the mesh rows on the step and flows where Newton cannot step or remesh; measured 46 min with
+    two other runs beside it, slow for its ALE JIT, its stability checks and its flows). The round path:
+    stays round (n = 2 amplitude below 1e-12), is stable down to one critical point, located by bisection
+    and the secant of θ (measured 19.0278 nm, line load 4.3827 pN/nm; with the rows on the total
+    displacement 19.0275, 4.3821), a symmetry-breaking one (n = 2 at both ends of the bracket), and
+    unstable below it. The stable path starts from the round path's last stable state before it and takes
+    over its critical point; its saddle (19.0012 nm) is left by the viscous flow along n = 2 (measured 9
+    steps), and every later saddle too (measured: one, at 18.25 nm, along n = 1, after a second critical
+    point at 18.380 nm: the neck moves sideways, 18 flow steps); every recorded state is stable, and from
+    the critical point on flattened (n = 2 amplitude above 0.04), needing less collar load than the round
+    path at the same collar radius (against the 3D round path: measured 0.884 at 18.75 nm, 0.820 at 18.5,
+    0.766 at 18.25, 0.716 at 18.0; against the axisymmetric one 0.918, 0.850, 0.792, 0.740) and with a
+    lower rise of the internal energy continued across the stable path's two remeshes (0.932 of the round
+    path's at 18.75 nm, 0.884 at 18.5, 0.842 at 18.25, 0.802 at 18.0; the remeshes' jumps −4.8 and −1.2
+    pN·nm; benchmarks/ale3d.md, "The buckled branch past 18.75 nm")."""
     import csv
     import json
 
@@ -529,11 +530,11 @@ def test_buckling_quick_study_finds_the_bifurcation_and_follows_both_paths(run_c
         amplitudes = {n: float(r[f"mode{n}_amplitude"]) for n in range(1, 7)}
         assert max(amplitudes, key=amplitudes.get) in (1, 2)      # flattened; below 18.25 nm also shifted (n = 1)
         assert float(r["mode2_amplitude"]) > 0.04
-        # against the axisymmetric round path: measured 0.918 at 18.75 nm, 0.849 at 18.5, 0.791 at 18.25, 0.734 at 18.0
+        # against the axisymmetric round path: measured 0.918 at 18.75 nm, 0.850 at 18.5, 0.792 at 18.25, 0.740 at 18.0
         ratio = float(r["line_load_pN_per_nm"]) / float(r["axisym_line_load_pN_per_nm"])
         assert ratio < (0.95 if float(r["collar_radius_nm"]) > 18.6 else 0.9)
-    # the continued energy is Π_int less the jumps of the remeshes before each state (measured +26 to +29
-    # pN·nm each, from the work balance)
+    # the continued energy is Π_int less the jumps of the remeshes before each state (measured −4.8 and −1.2
+    # pN·nm)
     jumps = [r["internal_energy_jump_pNnm"] for r in summary["remeshes"]]
     assert jumps and all(abs(j) < 60.0 for j in jumps)          # a discretisation change: < 4 % of Π_int
     for r in rows:
