@@ -176,7 +176,7 @@ def test_the_normal_mesh_equation_on_the_step_keeps_its_rows_across_accept(ci_ru
         assert mine == pytest.approx(shipped, rel=1e-3)
 
 
-@pytest.mark.slow       # about 15 minutes: the buckled branch's flows and stability checks
+@pytest.mark.slow       # 5 minutes (measured 305 s with two test suites beside it): flows and stability checks
 def test_ci_stable_path_goes_on_along_the_soft_branch_with_the_step_rows_and_flows(run_constrict, tmp_path):
     """The CI tube's stable path to 18.0 nm with the mesh rows on the step and the steps and remeshes that
     Newton cannot do reached by flows (``fem.normal_displacement = "step"``, ``fem.step_flow``,
