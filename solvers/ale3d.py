@@ -144,8 +144,6 @@ control (the bordered constraint).
 """
 from __future__ import annotations
 
-import dataclasses
-import logging
 import math
 
 import numpy as np
@@ -161,8 +159,6 @@ from solvers.shell3d import (PETSC_PREFIX, BandLoad, ShellModel, chart_measures,
                              shell_surface)
 from weakforms import collar as collar_band
 from weakforms import helfrich as hf
-
-log = logging.getLogger(__name__)
 
 __all__ = ["SpatialCollar", "MidEdgeRule", "RingRule", "AleShellModel", "SlavedMeshEquation", "STABILITY_TANGENTS",
            "turn_towards",
@@ -886,17 +882,9 @@ class AleShellModel(ShellModel):
         result = self.equilibrate(line_search)
         if result.converged or self._step_flow <= 0.0:
             return result
-        from solvers.relaxation import RelaxationRules, relax
+        from solvers.relaxation import RelaxationRules, solve_by_flow
 
-        self.restore(start)
-        flow = relax(self, RelaxationRules(initial=self._step_flow), stable=False)
-        log.info("step by a flow (Newton: %s): %s after %d steps, largest normal motion %.3f nm",
-                 result.reason_name, "converged" if flow.converged else "FAILED (" + flow.reason + ")", flow.steps,
-                 flow.travel)
-        if not flow.converged:
-            self.restore(start)
-            return dataclasses.replace(result, failure=f"{result.reason_name}; the step's flow: {flow.reason}")
-        return NewtonResult(True, sum(entry["iterations"] for entry in flow.history), 2, self.residual_norm())
+        return solve_by_flow(self, RelaxationRules(initial=self._step_flow), start, result, "step")
 
     def _step_state(self):
         """The splitting field N̂ (saved and restored with the state)."""

@@ -309,7 +309,6 @@ def settle(model, load: float, first: float = 0.5, smallest: float = 1.0 / 64.0,
     import dataclasses
 
     from constrict import compat
-    from solvers.newton import NewtonResult
 
     newton = model.newton
     model.set_load(load)
@@ -341,19 +340,10 @@ def settle(model, load: float, first: float = 0.5, smallest: float = 1.0 / 64.0,
         failed = dataclasses.replace(result, iterations=iterations + result.iterations)
         if flow is None:
             return failed
-        from solvers.relaxation import relax
+        from solvers.relaxation import solve_by_flow
 
-        model.restore(transferred)
-        relaxed = relax(model, flow, stable=False)
-        log.info("settle: the homotopy stopped at τ = %.4g; the flow from the transferred state %s after %d "
-                 "steps (largest normal motion %.3f nm)", tau, "converged" if relaxed.converged else
-                 "FAILED (" + relaxed.reason + ")", relaxed.steps, relaxed.travel)
-        iterations += sum(entry["iterations"] for entry in relaxed.history)
-        if not relaxed.converged:
-            return dataclasses.replace(failed, iterations=iterations)
-        # the flow ended with a converged solve of the model itself at ``load``: no second one (measured on the
-        # CI tube's buckled branch at 18.38 nm, one from there, with N̂ moved to that state, diverged)
-        return NewtonResult(True, iterations, 2, model.residual_norm())
+        log.info("settle: the homotopy stopped at τ = %.4g; the transferred state flows instead", tau)
+        return solve_by_flow(model, flow, transferred, failed, "settle")
     result = model.solve_at(load)
     return dataclasses.replace(result, iterations=iterations + result.iterations)
 
