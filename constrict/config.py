@@ -763,6 +763,12 @@ class Neck3dFemSection:
                                    'flow of solvers/relaxation.py with this initial friction (solvers/remesh.py '
                                    'settle: the homotopy can fold on a soft buckled branch); 0: no flow, the remesh '
                                    'fails')
+    remesh_settle: str = param("homotopy", type=str, choices=("homotopy", "flow"),
+                               doc='"ale": how a remeshed state is solved first: "homotopy" (the residual of the '
+                                   'transfer removed in steps, then the flow of remesh_flow where that fails) or '
+                                   '"flow" (the flow of remesh_flow first, then the homotopy where the flow fails: '
+                                   'on a soft buckled branch the homotopy folds and its failed steps cost 10 times '
+                                   'the flow; benchmarks/ale3d.md, "Remeshes by the flow first")')
     step_flow: float = param(0.0, type=float, units="pN/nm³", ge=0.0, le=1e3,
                              doc='"ale": where a step\'s Newton solve fails, reach the step\'s load by the viscous flow '
                                  'of solvers/relaxation.py from the step\'s start instead, with this initial friction '
@@ -910,6 +916,9 @@ class Neck3dConfig:
         if f.formulation == "lagrangian" and g.tension != "area":
             raise ConfigError(f'geometry.tension = "{g.tension}" needs fem.formulation = "ale" (the Lagrangian shell\'s '
                               'tension is the multiplier of J = 1: its area is fixed); set geometry.tension = "area"')
+        if f.remesh_settle == "flow" and f.remesh_flow <= 0.0:
+            raise ConfigError('fem.remesh_settle = "flow" needs fem.remesh_flow > 0 (the flow\'s initial friction, '
+                              'pN/nm³; e.g. 0.01); set fem.remesh_flow, or fem.remesh_settle = "homotopy"')
         if k.follow in ("stable", "both") and not k.stability:
             raise ConfigError(f'control.follow = "{k.follow}" needs control.stability = true (it leaves the states that '
                               "the stability check finds unstable); set control.stability = true")

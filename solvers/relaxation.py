@@ -23,6 +23,7 @@ equilibrium of the model itself: a solve without the friction, from the flow's l
 from __future__ import annotations
 
 import logging
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -175,8 +176,8 @@ def solve_by_flow(model, rules: RelaxationRules, start, failed, what: str):
     """A solve that Newton could not do, done by the flow instead: from the snapshot ``start`` (the model's
     ``save()``, at the load wanted), :func:`relax` to an equilibrium of the model itself (its last, frictionless
     solve; not required stable). Returns a converged :class:`solvers.newton.NewtonResult` (the flow's Newton
-    iterations), or ``failed`` (the Newton result that failed) with the flow's reason added and the model back
-    at ``start``. ``what`` names the solve in the log. Collective.
+    iterations), or ``failed`` (the Newton result that failed; None where no Newton solve was tried) with the
+    flow's reason added and the model back at ``start``. ``what`` names the solve in the log. Collective.
 
     No second solve follows the flow's end: measured on the CI tube's buckled branch at 18.38 nm, one from
     there, with N̂ moved to that state, diverged (benchmarks/ale3d.md, "The buckled branch past 18.75 nm")."""
@@ -186,11 +187,14 @@ def solve_by_flow(model, rules: RelaxationRules, start, failed, what: str):
 
     model.restore(start)
     flow = relax(model, rules, stable=False)
-    log.info("%s by a flow (Newton: %s): %s after %d steps, largest normal motion %.3f nm", what, failed.reason_name,
+    log.info("%s by a flow (Newton: %s): %s after %d steps, largest normal motion %.3f nm", what,
+             "not tried" if failed is None else failed.reason_name,
              "converged" if flow.converged else "FAILED (" + flow.reason + ")", flow.steps, flow.travel)
     iterations = sum(entry["iterations"] for entry in flow.history)
     if not flow.converged:
         model.restore(start)
+        if failed is None:
+            return NewtonResult(False, iterations, 0, math.nan, failure=f"the flow: {flow.reason}")
         return dataclasses.replace(failed, iterations=failed.iterations + iterations,
                                    failure=f"{failed.reason_name}; the flow: {flow.reason}")
     return NewtonResult(True, iterations, 2, model.residual_norm())

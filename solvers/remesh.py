@@ -285,7 +285,8 @@ class _ResidualShift:
         """The shift is constant: nothing to add."""
 
 
-def settle(model, load: float, first: float = 0.5, smallest: float = 1.0 / 64.0, flow=None):
+def settle(model, load: float, first: float = 0.5, smallest: float = 1.0 / 64.0, flow=None,
+           flow_first: bool = False):
     """Solve a remeshed ``model`` at ``load`` from its transferred state, by the Newton homotopy
 
         F(u, P) − (1 − τ) F₀ = 0,   τ: 0 → 1,
@@ -305,15 +306,47 @@ def settle(model, load: float, first: float = 0.5, smallest: float = 1.0 / 64.0,
     fold: measured on the CI tube's buckled branch at a collar radius of 18.13 nm, where the remeshed state's
     softest mode, θ ≈ 2e-4 pN/nm³, carries F₀; the homotopy stopped at τ = 0.859 at an unstable state,
     benchmarks/ale3d.md), while each flow step descends in energy and follows no parameter that can fold.
+    ``flow_first``: the flow first, the homotopy only where it fails. Why: on the 4/1 tube's buckled branch
+    both remeshes' homotopies failed, after 77 and 90 Newton iterations of halved τ steps (656 s and 536 s with
+    the flow that then converged in 3 and 6 steps); benchmarks/ale3d.md, "Remeshes by the flow first".
     """
-    import dataclasses
-
-    from constrict import compat
-
-    newton = model.newton
     model.set_load(load)
     model.accept()
     transferred = model.save()
+    if flow is not None and flow_first:
+        from solvers.relaxation import solve_by_flow
+
+        result = solve_by_flow(model, flow, transferred, None, "settle")
+        if result.converged:
+            return result
+        log.info("settle: the flow from the transferred state failed (%s); the homotopy instead", result.failure)
+        # the state, tension and anchor are the transferred ones again, but N̂ (and the chart's stretch) are the
+        # flow's last state's: accept() sets them from the transferred state, and restore() undoes its
+        # carrying of the anchor, so the homotopy starts as it would have without the flow
+        model.accept()
+        model.restore(transferred)
+        return _add_iterations(_homotopy(model, load, first, smallest), result.iterations)
+    result = _homotopy(model, load, first, smallest)
+    if result.converged or flow is None:
+        return result
+    from solvers.relaxation import solve_by_flow
+
+    log.info("settle: the homotopy failed; the transferred state flows instead")
+    return solve_by_flow(model, flow, transferred, result, "settle")
+
+
+def _add_iterations(result, iterations: int):
+    import dataclasses
+
+    return dataclasses.replace(result, iterations=result.iterations + iterations)
+
+
+def _homotopy(model, load: float, first: float, smallest: float):
+    """:func:`settle`'s homotopy, from the model's current (transferred, accepted) state at ``load``; on a
+    failure the model is left at the homotopy's last converged τ."""
+    from constrict import compat
+
+    newton = model.newton
     residual = newton.vector.duplicate()
     newton._assemble_residual(newton.snes, compat.petsc_vec(model.w), residual)
     shift = _ResidualShift(residual)
@@ -337,15 +370,9 @@ def settle(model, load: float, first: float = 0.5, smallest: float = 1.0 / 64.0,
         newton.nodal = tuple(term for term in newton.nodal if term is not shift)
         residual.destroy()
     if tau < 1.0:
-        failed = dataclasses.replace(result, iterations=iterations + result.iterations)
-        if flow is None:
-            return failed
-        from solvers.relaxation import solve_by_flow
-
-        log.info("settle: the homotopy stopped at τ = %.4g; the transferred state flows instead", tau)
-        return solve_by_flow(model, flow, transferred, failed, "settle")
-    result = model.solve_at(load)
-    return dataclasses.replace(result, iterations=iterations + result.iterations)
+        log.info("settle: the homotopy stopped at τ = %.4g", tau)
+        return _add_iterations(result, iterations)
+    return _add_iterations(model.solve_at(load), iterations)
 
 
 class RemeshingPath:
@@ -362,7 +389,8 @@ class RemeshingPath:
     last converged state, on the old mesh, is kept). :attr:`model` is the current model, :attr:`remeshes`
     one dict per remesh (load, dofs, Newton iterations, time), :attr:`failed_remeshes` one per new mesh
     that did not converge (load, why, dofs, reason, time); ``on_remesh(old, new)`` is called after each
-    remesh, before the next step; ``flow``: :func:`settle`'s fallback (None: none).
+    remesh, before the next step; ``flow``: :func:`settle`'s fallback (None: none), tried first with
+    ``flow_first``.
 
     Why the retry: the cap's off-axis buckled neck (benchmarks/neck3d_cap.md) reached the quality bound at a
     collar radius of 13.68 nm, where the new mesh's homotopy did not converge, and the run stopped there
@@ -370,9 +398,10 @@ class RemeshingPath:
     """
 
     def __init__(self, model, remesh, needs_remesh, on_remesh=None, max_remeshes: int = 100, retry_steps: int = 2,
-                 flow=None):
+                 flow=None, flow_first: bool = False):
         self.model = model
         self.flow = flow
+        self.flow_first = bool(flow_first)
         self._remesh = remesh
         self._needs_remesh = needs_remesh
         self._on_remesh = on_remesh
@@ -391,7 +420,7 @@ class RemeshingPath:
             raise ContinuationError(f"remesh at load {load:.6g}: {self.max_remeshes} remeshes already (max_remeshes)")
         start = time.perf_counter()
         new = self._remesh(self.model)
-        result = settle(new, load, flow=self.flow)
+        result = settle(new, load, flow=self.flow, flow_first=self.flow_first)
         if not result.converged:
             self.failed_remeshes.append({"load": load, "why": why, "dofs": new.num_dofs,
                                          "reason": getattr(result, "reason_name", "diverged"),

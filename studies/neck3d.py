@@ -646,7 +646,8 @@ def _trace_path(cfg, run, model, first_iterations: int, r0: float, follow: str, 
                                                            f.mesh_symmetry, slaved_midedges=f.remesh_slaved_midedges,
                                                            mesh_equation=f.remesh_mesh_equation)[0],
                              needs_remesh, on_remesh,
-                             flow=RelaxationRules(initial=f.remesh_flow) if f.remesh_flow > 0.0 else None)
+                             flow=RelaxationRules(initial=f.remesh_flow) if f.remesh_flow > 0.0 else None,
+                             flow_first=f.remesh_settle == "flow")
         if branch is not None:
             path.remeshes = [dict(r) for r in branch.remeshes]
         steps = path.steps(from_value, stop_value, rules, after_step=after_step,

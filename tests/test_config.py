@@ -344,3 +344,15 @@ def test_neck3d_easy_iterations_is_checked():
     assert load_config("neck3d_tube_quick", ["control.easy_iterations=8"]).control.easy_iterations == 8
     assert _error(["control.easy_iterations=0"], name="neck3d_tube_quick") == \
         "control.easy_iterations = 0: must be in [1, 100]"
+
+
+def test_neck3d_remesh_settled_by_the_flow_needs_its_friction():
+    """fem.remesh_settle = "flow" runs the flow of fem.remesh_flow first: without a friction it is refused with
+    the key and the way out; with one, and in the shipped quick config, it loads."""
+    message = _error(['fem.remesh_settle="flow"', "fem.remesh_flow=0"], name="neck3d_buckling_quick")
+    assert message == ('fem.remesh_settle = "flow" needs fem.remesh_flow > 0 (the flow\'s initial friction, pN/nm³; '
+                       'e.g. 0.01); set fem.remesh_flow, or fem.remesh_settle = "homotopy"')
+    assert _error(['fem.remesh_settle="newton"'], name="neck3d_buckling_quick") == \
+        'fem.remesh_settle = "newton": must be one of "homotopy", "flow"'
+    cfg = load_config("neck3d_buckling_quick", ['fem.remesh_settle="flow"'])
+    assert cfg.fem.remesh_settle == "flow" and cfg.fem.remesh_flow > 0

@@ -147,3 +147,52 @@ def test_a_remesh_leaves_the_clamped_edges_where_they_were():
         # the old edge is a P2 curve through the circle's points: within h³-small of it
         assert np.abs(np.hypot(x[:, 0], x[:, 1]) - cfg.geometry.radius).max() < 5e-4
     assert _area(new) == pytest.approx(_area(model), abs=1e-2)
+
+
+def test_a_remesh_settled_by_the_flow_first_lands_where_the_homotopy_does(squeezed_tube):
+    """Measured (2026-12-24): 8 Newton iterations by the homotopy, 6 by the flow (3 flow steps), 11 by the
+    fallback (the flow's one step, then the homotopy); line load 1.72144 pN/nm for all three.
+
+    ``settle(..., flow_first=True)`` (``fem.remesh_settle = "flow"``): the viscous flow from the transferred
+    state, and the homotopy only where the flow fails. On the stable round tube both must end on the same
+    equilibrium of the new mesh (it is the only one near): the flow's, the homotopy's, and the homotopy's after a
+    flow that cannot finish (one step, no frictionless check: the fallback, which must start from the transferred
+    state with its own N̂ and anchor, not the flow's)."""
+    import numpy as np
+    from solvers.relaxation import RelaxationRules
+    from solvers.remesh import remesh, settle
+    from studies import neck3d
+
+    cfg, model = squeezed_tube
+    f = cfg.fem
+
+    def settled(**how):
+        new, _ = remesh(model, neck3d._size_of_distance(cfg), f.neck_elements_around, f.remesh_transfer,
+                        f.mesh_symmetry, slaved_midedges=f.remesh_slaved_midedges,
+                        mesh_equation=f.remesh_mesh_equation)
+        result = settle(new, RADIUS, **how)
+        assert result.converged, result.reason_name
+        rec = new.record()
+        print(f"{how}: {result.iterations} Newton iterations, line load {rec['line_load_pN_per_nm']:.9f} pN/nm, "
+              f"tension {rec['tension_pN_per_nm']:.9f} pN/nm")
+        u = new.w.x.array[new.map_u].reshape(-1, 3)
+        return rec, u.copy(), new.N.x.array.reshape(-1, 3)[: len(u)].copy()
+
+    homotopy, u_homotopy, normal = settled()
+    flow, u_flow, _ = settled(flow=RelaxationRules(initial=0.01), flow_first=True)
+    fallback, u_fallback, _ = settled(flow=RelaxationRules(initial=0.01, max_steps=1), flow_first=True)
+    motion = np.abs(np.sum(u_homotopy * normal, axis=1)).max()
+    for rec, u in ((flow, u_flow), (fallback, u_fallback)):
+        du = u - u_homotopy
+        across = np.abs(np.sum(du * normal, axis=1)).max()
+        print(f"largest |Δu·N̂| {across:.3e} nm, |Δu| {np.linalg.norm(du, axis=1).max():.3e} nm "
+              f"(the state's normal motion on the new mesh {motion:.3e} nm)")
+        for key in ("line_load_pN_per_nm", "tension_pN_per_nm", "collar_radius_nm"):
+            assert rec[key] == pytest.approx(homotopy[key], rel=1e-6), key
+    # measured: the flow's state 3.6e-8 nm from the homotopy's along N̂ (line load 6e-8 relative), its
+    # vertices 1.1e-5 nm apart along the surface (the normal mesh equation keeps each route's tangential
+    # positions; elements are 1-2 nm); the fallback's state is the homotopy's to the last bit
+    du = u_flow - u_homotopy
+    assert np.abs(np.sum(du * normal, axis=1)).max() < 1e-6
+    assert np.linalg.norm(du, axis=1).max() < 1e-4
+    assert np.linalg.norm(u_fallback - u_homotopy, axis=1).max() < 1e-12
