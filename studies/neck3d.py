@@ -629,7 +629,7 @@ def _trace_path(cfg, run, model, first_iterations: int, r0: float, follow: str, 
                 # the step after a remesh has no bracket on one mesh, and the critical point is not located
                 here = probe()
                 last_stable = (new, info["load"], new.save(), here) if here.stable else None
-                run.log.info("remesh %d: the remeshed state is %s (lowest θ = %.3e pN/nm³, n = %d)",
+                run.log.info("remesh %d: the remeshed state is %s (θ nearest zero = %.3e pN/nm³, n = %d)",
                              len(path.remeshes), "stable" if here.stable else "unstable", here.theta,
                              here.mode["n"])
             run.log.info("remesh %d at collar radius %.4f nm (%s): %d -> %d dofs, Newton %d, %.1f s, quality %.3f, "
@@ -667,7 +667,7 @@ def _trace_path(cfg, run, model, first_iterations: int, r0: float, follow: str, 
                 bar.update_to(abs(step.load - start_value))
                 verdict = ""
                 if k.stability:
-                    verdict = (f", {'stable' if rec['stable'] else 'UNSTABLE'} (lowest θ = "
+                    verdict = (f", {'stable' if rec['stable'] else 'UNSTABLE'} (θ nearest zero = "
                                f"{rec['lowest_eigenvalue_pN_per_nm3']:.3e} pN/nm³, n = {rec['lowest_mode_n']})")
                 run.log.info("%sstep %d: collar radius %.4f nm, line load %.5g pN/nm (axisym %.5g), pinch %.4f nm, "
                              "mode-2 amplitude %.2e, min quality %.3f, Newton %d + %d%s",
