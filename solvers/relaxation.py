@@ -80,12 +80,7 @@ class RelaxationRules:
     peak the state is near the end, and c is divided by ``fall`` after each step of at most ``easy``
     Newton iterations, and a frictionless solve is tried every ``check_every`` steps. A failed step is
     retried with c × ``rise``; the flow gives up after ``max_steps`` steps or when c exceeds
-    ``initial``·``max_rise``. A frictionless solve that lands on an unstable state (with ``stable``) means the
-    flow is still in the saddle's basin: c goes back to ``initial`` and the settling starts anew. Why: below
-    |θ|/2 of the mode being left, an implicit Euler step turns that mode back across the saddle, at a rate
-    below one, so the flow returns to it (measured on the CI tube's buckled branch at 17.503 nm, 2026-12-24:
-    c₀ = 5.7e-3 pN/nm³ = 4|θ|, settled after two steps and halved to 4.5e-5; 60 steps later every frictionless
-    solve still landed on the n = 1 saddle)."""
+    ``initial``·``max_rise``."""
 
     initial: float
     fall: float = 2.0
@@ -169,15 +164,8 @@ def relax(model, rules: RelaxationRules, progress=None, stable: bool = True) -> 
                 continue
             if outcome.iterations <= rules.easy:
                 friction.coefficient /= rules.fall
-            if step % rules.check_every != 0:
-                continue
-            check = _frictionless_solve(model, newton, plain_nodal, friction, stable)
-            if check == "done":
+            if step % rules.check_every == 0 and _frictionless_solve(model, newton, plain_nodal, friction, stable):
                 return result(True, step)
-            if check == "unstable" and friction.coefficient < rules.initial:
-                # still in the saddle's basin, and c has fallen below the start's: back to c₀, and settle anew
-                log.info("relaxation: the flow is still near a saddle; friction back to %.3g pN/nm³", rules.initial)
-                friction.coefficient, peak, settling = rules.initial, 0.0, False
         return result(False, rules.max_steps, f"no equilibrium within {rules.max_steps} steps")
     finally:
         newton.nodal = plain_nodal
@@ -212,28 +200,25 @@ def solve_by_flow(model, rules: RelaxationRules, start, failed, what: str):
     return NewtonResult(True, iterations, 2, model.residual_norm())
 
 
-def _frictionless_solve(model, newton, plain_nodal, friction, stable: bool) -> str:
+def _frictionless_solve(model, newton, plain_nodal, friction, stable: bool) -> bool:
     """Solve the model itself from the flow's state; keep the result if it converged (and, with ``stable``,
-    is stable), else go back. Returns "done" (kept), "unstable" (converged to an unstable state: gone back) or
-    "failed"."""
+    is stable), else go back."""
     snapshot = model.save()
     newton.nodal = plain_nodal
     try:
         result = model.equilibrate()          # with the model's own shear relaxation passes, if it has any
         log.info("relaxation: frictionless solve %s (%d iterations)", "converged" if result.converged else
                  result.reason_name, result.iterations)
-        if not result.converged:
-            model.restore(snapshot)
-            return "failed"
-        model.accept()
-        if not stable:
-            return "done"
-        inertia = model.stability()
-        log.info("relaxation: the frictionless state is %s (excess %d)", inertia.verdict, inertia.excess)
-        if inertia.stable:
-            return "done"
+        if result.converged:
+            model.accept()
+            if not stable:
+                return True
+            inertia = model.stability()
+            log.info("relaxation: the frictionless state is %s (excess %d)", inertia.verdict, inertia.excess)
+            if inertia.stable:
+                return True
         model.restore(snapshot)
-        return "unstable"
+        return False
     finally:
         newton.nodal = plain_nodal + (friction,)
 
