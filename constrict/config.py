@@ -767,7 +767,7 @@ class Neck3dFemSection:
                                doc='"ale": how a remeshed state is solved first: "homotopy" (the residual of the '
                                    'transfer removed in steps, then the flow of remesh_flow where that fails) or '
                                    '"flow" (the flow of remesh_flow first, then the homotopy where the flow fails: '
-                                   'on a soft buckled branch the homotopy folds and its failed steps cost 10 times '
+                                   'on a soft buckled branch the homotopy folds, and its failed steps cost several times '
                                    'the flow; benchmarks/ale3d.md, "Remeshes by the flow first")')
     step_flow: float = param(0.0, type=float, units="pN/nm³", ge=0.0, le=1e3,
                              doc='"ale": where a step\'s Newton solve fails, reach the step\'s load by the viscous flow '

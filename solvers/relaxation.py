@@ -175,8 +175,8 @@ def relax(model, rules: RelaxationRules, progress=None, stable: bool = True) -> 
 def solve_by_flow(model, rules: RelaxationRules, start, failed, what: str):
     """A solve that Newton could not do, done by the flow instead: from the snapshot ``start`` (the model's
     ``save()``, at the load wanted), :func:`relax` to an equilibrium of the model itself (its last, frictionless
-    solve; not required stable). Returns a converged :class:`solvers.newton.NewtonResult` (the flow's Newton
-    iterations), or ``failed`` (the Newton result that failed; None where no Newton solve was tried) with the
+    solve; not required stable). Returns a converged :class:`solvers.newton.NewtonResult` (its iterations: the
+    failed solve's and the flow's), or ``failed`` (the Newton result that failed; None where no Newton solve was tried) with the
     flow's reason added and the model back at ``start``. ``what`` names the solve in the log. Collective.
 
     No second solve follows the flow's end: measured on the CI tube's buckled branch at 18.38 nm, one from
@@ -197,7 +197,8 @@ def solve_by_flow(model, rules: RelaxationRules, start, failed, what: str):
             return NewtonResult(False, iterations, 0, math.nan, failure=f"the flow: {flow.reason}")
         return dataclasses.replace(failed, iterations=failed.iterations + iterations,
                                    failure=f"{failed.reason_name}; the flow: {flow.reason}")
-    return NewtonResult(True, iterations, 2, model.residual_norm())
+    spent = 0 if failed is None else failed.iterations
+    return NewtonResult(True, spent + iterations, 2, model.residual_norm())
 
 
 def _frictionless_solve(model, newton, plain_nodal, friction, stable: bool) -> bool:

@@ -307,9 +307,9 @@ def settle(model, load: float, first: float = 0.5, smallest: float = 1.0 / 64.0,
     softest mode, θ ≈ 2e-4 pN/nm³, carries F₀; the homotopy stopped at τ = 0.859 at an unstable state,
     benchmarks/ale3d.md), while each flow step descends in energy and follows no parameter that can fold.
     ``flow_first``: the flow first, the homotopy only where it fails. Why: on the 4/1 tube's buckled branch
-    both remeshes' homotopies failed, after 77 and 90 Newton iterations of halved τ steps (656 s and 536 s with
-    the flow that then converged in 3 and 6 steps); benchmarks/ale3d.md, "Remeshes by the flow first".
-    """
+    both remeshes' homotopies failed, each after six halved τ steps of up to 15 Newton iterations (656 s and
+    536 s with the flows that then converged in 3 and 6 steps); benchmarks/ale3d.md, "Remeshes by the flow
+    first"."""
     model.set_load(load)
     model.accept()
     transferred = model.save()
