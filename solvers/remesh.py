@@ -320,9 +320,9 @@ def settle(model, load: float, first: float = 0.5, smallest: float = 1.0 / 64.0,
         if result.converged:
             return result
         log.info("settle: the flow from the transferred state failed (%s); the homotopy instead", result.failure)
-        # the state, tension and anchor are the transferred ones again, but N̂ (and the chart's stretch) are the
-        # flow's last state's: accept() sets them from the transferred state, and restore() undoes its
-        # carrying of the anchor, so the homotopy starts as it would have without the flow
+        # restore() (in solve_by_flow) brought back the state, N̂, tension and anchor, but not the chart's
+        # stretch (mesh equation "stretched" only; save() does not hold it): accept() sets it from the
+        # transferred state, and the second restore() undoes accept()'s carrying of the anchor
         model.accept()
         model.restore(transferred)
         return _add_iterations(_homotopy(model, load, first, smallest), result.iterations)
