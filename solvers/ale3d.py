@@ -909,16 +909,24 @@ class AleShellModel(ShellModel):
         return assemble_scalar(self.scalar_forms["area"]) - self.reference_area, g
 
     def save(self):
-        """As :meth:`ShellModel.save`, with the tension and the "step" mesh rows' anchor (:meth:`_carry_mesh_offset`)."""
+        """As :meth:`ShellModel.save`, with the tension, the "step" mesh rows' anchor (:meth:`_carry_mesh_offset`)
+        and the "stretched" chart's stretch (per-cell (r/ℓ)² and β of :meth:`_build_stretch`): everything
+        :meth:`accept` sets, so that a restore after another state's accept (a failed flow step, a bisection
+        solve, a remesh's fallback) brings back the mesh equation of the saved state too."""
         anchor = None if self.mesh_anchor is None else self.mesh_anchor.x.array.copy()
-        return super().save(), float(self.tension.value), anchor
+        stretch = None if self._stretch_forms is None else (self._stretch_g.x.array.copy(),
+                                                            float(self._stretch_beta.value))
+        return super().save(), float(self.tension.value), anchor, stretch
 
     def restore(self, snapshot):
-        state, tension, anchor = snapshot
+        state, tension, anchor, stretch = snapshot
         super().restore(state)
         self.tension.value = tension
         if anchor is not None:
             self.mesh_anchor.x.array[:] = anchor
+        if stretch is not None:
+            self._stretch_g.x.array[:] = stretch[0]
+            self._stretch_beta.value = stretch[1]
 
     def shear_force_norm(self) -> float:
         """No shear stabilisation in ALE: not applicable (nan)."""

@@ -320,11 +320,7 @@ def settle(model, load: float, first: float = 0.5, smallest: float = 1.0 / 64.0,
         if result.converged:
             return result
         log.info("settle: the flow from the transferred state failed (%s); the homotopy instead", result.failure)
-        # restore() (in solve_by_flow) brought back the state, N̂, tension and anchor, but not the chart's
-        # stretch (mesh equation "stretched" only; save() does not hold it): accept() sets it from the
-        # transferred state, and the second restore() undoes accept()'s carrying of the anchor
-        model.accept()
-        model.restore(transferred)
+        # solve_by_flow's restore() brought back the transferred state with all that accept() set for it
         return _add_iterations(_homotopy(model, load, first, smallest), result.iterations)
     result = _homotopy(model, load, first, smallest)
     if result.converged or flow is None:
