@@ -582,7 +582,7 @@ class NeckConstrictionConfig:
 # ---------------------------------------------------------------------------
 # The 3D neck-constriction schema
 # ---------------------------------------------------------------------------
-NECK3D_CASES = ("tube", "base", "cap")
+NECK3D_CASES = ("tube", "base", "cap", "tubule")
 
 
 @dataclass(frozen=True)
@@ -595,8 +595,9 @@ class Neck3dStudySection:
     case: str = param("tube", type=str, choices=NECK3D_CASES,
                       doc='the 3D case: "tube" (clamped cylinder, area fixed), "base" (the tube–flat junction, '
                           'its unpinched shape the axisymmetric one; "ale" only) or "cap" (a hemisphere on a clamped '
-                          'rim, area fixed; "ale" only; not yet verified: benchmarks/neck3d_cap.md); the whole '
-                          'tubule is not built yet')
+                          'rim, area fixed; "ale" only; not yet verified: benchmarks/neck3d_cap.md) or "tubule" '
+                          '(the whole tubule: flat edge, tube and tip, the tip hole at a fixed height; "ale" only; '
+                          'benchmarks/neck3d_tubule.md)')
     compare_axisym: bool = param(True, type=bool,
                                  doc="also trace the axisymmetric curve of the same problem (series_axisym.csv)")
 
@@ -606,16 +607,22 @@ class Neck3dGeometrySection:
     """The reference surface. Tube: a cylinder between two clamped ends (u = 0, normal held radial). Base:
     the axisymmetric model's unpinched base (flat edge at r = outer_radius, z = 0; tube end at z = base_height)
     revolved, both edges clamped (the study's 3D base: the tube end's radius held too). Cap: the hemisphere
-    of radius ``radius`` on a clamped rim at z = 0, a pole hole of ``hole_radius``."""
+    of radius ``radius`` on a clamped rim at z = 0, a pole hole of ``hole_radius``. Tubule: the axisymmetric
+    model's unpinched whole tubule (flat edge at r = outer_radius, z = 0; a tip hole of ``hole_radius`` at
+    z = tubule_height) revolved, both edges clamped (the tip at a fixed height, the twin's ``height =
+    "fixed"``)."""
 
     radius: float = param(20.0, type=float, units="nm", gt=0.0, le=LENGTH_MAX, doc="tube radius R (tube)")
     tube_length: float = param(100.0, type=float, units="nm", gt=0.0, le=LENGTH_MAX, doc="tube length L (tube)")
     base_height: float = param(80.0, type=float, units="nm", gt=0.0, le=LENGTH_MAX,
                                doc="base: height of the tube end above the flat edge")
     outer_radius: float = param(60.0, type=float, units="nm", gt=0.0, le=LENGTH_MAX,
-                                doc="base: radius of the flat edge; > radius")
+                                doc="base and tubule: radius of the flat edge; > radius")
+    tubule_height: float = param(100.0, type=float, units="nm", gt=0.0, le=LENGTH_MAX,
+                                 doc="tubule: height of the tip hole above the flat edge (held there)")
     hole_radius: float = param(1.0, type=float, units="nm", gt=0.0, le=HOLE_MAX,
-                               doc="cap: radius of the pole hole (the study's 3D cap: 1 nm); < radius")
+                               doc="cap: radius of the pole hole (the study's 3D cap: 1 nm); tubule: of the tip "
+                                   "hole; < radius")
     tension: str = param("area", type=str, choices=("area", "reservoir"),
                          doc='"area": the total area fixed, the tension an unknown (the study\'s clamped tube; '
                              'the only choice of fem.formulation = "lagrangian"); "reservoir": λ = σ given, the '
@@ -846,10 +853,38 @@ class Neck3dConfig:
     output: OutputSection = field(default_factory=OutputSection)
     name: str = field(default="config", compare=False)
 
+    def _check_flat_edge(self, case: str, top_key: str, top: float) -> None:
+        """The base's and the tubule's keys: the tension reservoir of their flat edge, that edge wider than the
+        tube, and under radius control a final radius below the unpinched shape's at the collar."""
+        g, c, k = self.geometry, self.collar, self.control
+        if g.tension != "reservoir":
+            raise ConfigError(f'study.case = "{case}" needs geometry.tension = "reservoir" (got "{g.tension}": its '
+                              "flat edge holds the tension λ = σ, as the axisymmetric one's); set "
+                              'geometry.tension = "reservoir"')
+        if not g.outer_radius > g.radius:
+            raise ConfigError(f"geometry.outer_radius = {g.outer_radius:g} must be > geometry.radius = "
+                              f"{g.radius:g} (nm)")
+        if case == "tubule" and not g.hole_radius < g.radius:
+            raise ConfigError(f"geometry.hole_radius = {g.hole_radius:g} must be < geometry.radius = "
+                              f"{g.radius:g} (nm)")
+        if k.mode != "radius":
+            return
+        from studies.neck3d import unpinched_collar_radius    # the axisymmetric shape, 0.3 s
+
+        try:
+            r0 = unpinched_collar_radius(self)
+        except Exception as exc:    # noqa: BLE001 - the shape equation found no shape, or no single z_c
+            raise ConfigError(f"{top_key} = {top:g}, geometry.outer_radius = {g.outer_radius:g}, collar.position = "
+                              f"{c.position:g} (nm): the unpinched {case} has no collar ring there "
+                              f"({str(exc).splitlines()[0] if str(exc) else type(exc).__name__})") from None
+        if not k.radius_min < r0:
+            raise ConfigError(f"control.radius_min = {k.radius_min:g} must be < the unpinched {case}'s radius "
+                              f"at the collar, {r0:.4g} nm (collar.position = {c.position:g} nm)")
+
     def check(self) -> None:
         g, c, k, f = self.geometry, self.collar, self.control, self.fem
         case = self.study.case
-        base, cap = case == "base", case == "cap"
+        base, cap, tubule = case == "base", case == "cap", case == "tubule"
         if cap:
             if not g.hole_radius < g.radius:
                 raise ConfigError(f"geometry.hole_radius = {g.hole_radius:g} must be < geometry.radius = "
@@ -857,6 +892,8 @@ class Neck3dConfig:
             top, top_key = math.sqrt(g.radius ** 2 - g.hole_radius ** 2), "the pole hole's height"
         elif base:
             top, top_key = g.base_height, "geometry.base_height"
+        elif tubule:
+            top, top_key = g.tubule_height, "geometry.tubule_height"
         else:
             top, top_key = g.tube_length, "geometry.tube_length"
         if not c.position < top:
@@ -876,26 +913,8 @@ class Neck3dConfig:
                 if not k.radius_min < r0:
                     raise ConfigError(f"control.radius_min = {k.radius_min:g} must be < the hemisphere's radius at "
                                       f"the collar, {r0:.4g} nm (collar.position = {c.position:g} nm)")
-        if base:
-            if g.tension != "reservoir":
-                raise ConfigError(f'study.case = "base" needs geometry.tension = "reservoir" (got "{g.tension}": the '
-                                  "base's flat edge holds the tension λ = σ, as the axisymmetric base's); set "
-                                  'geometry.tension = "reservoir"')
-            if not g.outer_radius > g.radius:
-                raise ConfigError(f"geometry.outer_radius = {g.outer_radius:g} must be > geometry.radius = "
-                                  f"{g.radius:g} (nm)")
-            if k.mode == "radius":
-                from studies.neck3d import unpinched_collar_radius    # the axisymmetric base, 0.3 s
-
-                try:
-                    r0 = unpinched_collar_radius(self)
-                except Exception as exc:    # noqa: BLE001 - the shape equation found no base, or no single z_c
-                    raise ConfigError(f"geometry.base_height = {g.base_height:g}, geometry.outer_radius = "
-                                      f"{g.outer_radius:g}, collar.position = {c.position:g} (nm): the unpinched "
-                                      f"base has no collar ring there ({str(exc).splitlines()[0] if str(exc) else type(exc).__name__})") from None
-                if not k.radius_min < r0:
-                    raise ConfigError(f"control.radius_min = {k.radius_min:g} must be < the unpinched base's radius "
-                                      f"at the collar, {r0:.4g} nm (collar.position = {c.position:g} nm)")
+        if base or tubule:
+            self._check_flat_edge(case, top_key, top)
         if k.min_step >= k.initial_step:
             raise ConfigError(f"control.min_step = {k.min_step:g} must be < control.initial_step = {k.initial_step:g}")
         if k.max_step < k.initial_step:

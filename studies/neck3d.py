@@ -33,6 +33,11 @@ The cap (``study.case = "cap"``, ALE only; benchmarks/neck3d_cap.md): the hemisp
 normal held, but free to rise; area fixed (a sphere at zero pressure needs Λ = 0); the collar band in the
 current height above the rim; the twin is the axisymmetric cap with ``rim = "clamped"``.
 
+The whole tubule (``study.case = "tubule"``, ALE only; benchmarks/neck3d_tubule.md): the axisymmetric model's
+unpinched tubule revolved (flat edge r = ``outer_radius`` at z = 0, a tip hole of ``hole_radius`` at z =
+``tubule_height``), both edges clamped: the tip at a fixed height (the twin's ``height = "fixed"``), the tension
+reservoir, the collar band in the current height; the pinch radius on the chart's parallels, as the base's.
+
 Outputs: ``series_3d.csv`` (one row per converged step: line load, collar and
 pinch radius, constriction, ovality, energies, axial force, area error,
 element quality, Newton iterations, step size, the axisymmetric line load
@@ -90,9 +95,10 @@ def _size_function(cfg, collar_arclength: float):
 
 def reference_profile(cfg):
     """The unpinched reference meridian (:class:`geometry.surfaces.RevolvedProfile`, s = 0 at the first,
-    bottom edge). Tube: the cylinder. Base and cap: the axisymmetric model's unpinched shape
+    bottom edge). Tube: the cylinder. Base, cap and tubule: the axisymmetric model's unpinched shape
     (:func:`solvers.axisym_neck.unpinched` of :func:`axisym_setup`: the base, the hemisphere from its rim to
-    the pole hole), so the 3D run starts at the discrete image of an exact equilibrium."""
+    the pole hole, the tubule from its flat edge to its tip hole), so the 3D run starts at the discrete image
+    of an exact equilibrium."""
     from geometry import surfaces
 
     g = cfg.geometry
@@ -121,8 +127,8 @@ def unpinched_collar_radius(cfg) -> float:
 
 def build_model(cfg, comm=None):
     """The 3D shell of the config's case (:func:`reference_profile`), at its unpinched reference (not yet
-    solved). Both edges clamped (u = 0, the normal held), except the cap's pole hole (x = y = 0 and the
-    normal held, free to rise); the collar ring at the collar's reference arc length ("lagrangian") or
+    solved). Both edges clamped (u = 0, the normal held: the tubule's tip hole too), except the cap's pole
+    hole (x = y = 0 and the normal held, free to rise); the collar ring at the collar's reference arc length ("lagrangian") or
     height ("ale")."""
     from geometry import charts
     from solvers import shell3d
@@ -133,8 +139,8 @@ def build_model(cfg, comm=None):
     s_collar = collar_arclength(cfg, profile)
     kwargs = {} if comm is None else {"comm": comm}
     size = _size_function(cfg, s_collar)
-    if cfg.study.case == "cap":
-        # the pole: r falls to the hole's 1 nm, so the size is capped by the neck's rule h ≤ 2πr/n, as every
+    if cfg.study.case in ("cap", "tubule"):
+        # the pole (the tubule's tip): r falls to the hole's 1 nm, so the size is capped by the neck's rule h ≤ 2πr/n, as every
         # remesh has it; without it the quick mesh's 4 nm elements covered the hole's region whole. The tube
         # and the base keep their documented meshes (the cap would change the coarse ones, whose 8 nm exceed
         # 2πR/24)
@@ -180,7 +186,9 @@ def axisym_setup(cfg):
     the tension of ``geometry.tension`` (area fixed, or the reservoir λ = σ); the base with its tube end's
     radius held (``tube_end = "fixed"``), as the 3D base's clamped edge holds it; the cap on its clamped rim
     (``rim = "clamped"``), area fixed, with the pole hole of the 3D chart and its held normal (``pole =
-    "held"``: +0.34 % of line load after 0.125 nm of constriction against the smooth pole, for a 1 nm hole)."""
+    "held"``: +0.34 % of line load after 0.125 nm of constriction against the smooth pole, for a 1 nm hole); the
+    tubule with its tip hole at the fixed height (``height = "fixed"``: the tip's r, ψ = π and z held, as the
+    clamped 3D hole holds them) and the reservoir."""
     from solvers.axisym_neck import Collar, NeckSetup
 
     g, c, m = cfg.geometry, cfg.collar, cfg.membrane
@@ -195,6 +203,9 @@ def axisym_setup(cfg):
         if cfg.study.case == "cap":
             return NeckSetup(case="cap", hole_radius=g.hole_radius, tension="area", rim="clamped", pole="held",
                              collar=collar, **common)
+        if cfg.study.case == "tubule":
+            return NeckSetup(case="tubule", length=g.tubule_height, outer_radius=g.outer_radius,
+                             hole_radius=g.hole_radius, tension="reservoir", height="fixed", collar=collar, **common)
         return NeckSetup(case="tube", length=g.tube_length, tension=g.tension, collar=collar, **common)
     circumference = 2.0 * math.pi * g.radius
     collar = Collar(height=circumference * c.height, position=circumference * c.position, measure="area",

@@ -338,6 +338,30 @@ def test_neck3d_cap_checks_name_the_key():
         "geometry.hole_radius = 20 must be < geometry.radius = 20 (nm)"
 
 
+def test_neck3d_tubule_and_base_checks_name_the_key():
+    """The 3D whole tubule and base (one check of their flat edge): the tension reservoir, the flat edge wider
+    than the tube, the collar below the tip hole / tube end, a target radius below the unpinched shape's at
+    the collar (the axisymmetric shape, solved), and the tubule's tip hole narrower than the tube; each
+    refusal names the key and the bound."""
+    cfg = load_config("neck3d_tubule_quick")
+    assert cfg.study.case == "tubule" and cfg.geometry.tubule_height == 100.0 and cfg.geometry.hole_radius == 1.0
+    assert _error(['geometry.tension="area"'], name="neck3d_tubule_quick").startswith(
+        'study.case = "tubule" needs geometry.tension = "reservoir" (got "area"')
+    assert _error(['geometry.tension="area"'], name="neck3d_base_quick").startswith(
+        'study.case = "base" needs geometry.tension = "reservoir" (got "area"')
+    assert _error(["collar.position=100"], name="neck3d_tubule_quick") == \
+        "collar.position = 100 must be < geometry.tubule_height = 100 (nm)"
+    assert _error(["control.radius_min=19.5"], name="neck3d_tubule_quick") == \
+        ("control.radius_min = 19.5 must be < the unpinched tubule's radius at the collar, 19.03 nm "
+         "(collar.position = 50 nm)")
+    assert _error(["geometry.outer_radius=15"], name="neck3d_tubule_quick") == \
+        "geometry.outer_radius = 15 must be > geometry.radius = 20 (nm)"
+    assert _error(["geometry.hole_radius=20"], name="neck3d_tubule_quick") == \
+        "geometry.hole_radius = 20 must be < geometry.radius = 20 (nm)"
+    assert _error(['fem.formulation="lagrangian"'], name="neck3d_tubule_quick").startswith(
+        'study.case = "tubule" needs fem.formulation = "ale"')
+
+
 def test_neck3d_easy_iterations_is_checked():
     """control.easy_iterations: the step's growth threshold (default 4, as before the key), range named."""
     assert load_config("neck3d_tube_quick").control.easy_iterations == 4

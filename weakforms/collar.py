@@ -51,17 +51,30 @@ def band(d, width: float, w: float, side: str = "centred"):
     return 0.5 * (np.tanh((d - e0) / w) - np.tanh((d - e1) / w))
 
 
+#: |argument| beyond which band_ufl's tanh is ±1 (tanh 20 is 1 in double precision; sech² 20 = 1.7e-17)
+TANH_CLIP = 20.0
+
+
 def band_ufl(d, width, w, side: str = "centred"):
     """The same φ(d) as a UFL expression (the 3D model's collar density in its forms).
 
     ``d`` is a UFL expression of the coordinate minus the pinch point (e.g. the
     reference height Z0 − z_p); ``width`` and ``w`` may be numbers or
     ``dolfinx.fem.Constant`` s, so moving or resizing the collar recompiles nothing.
+
+    Each tanh's argument is clipped to ±TANH_CLIP (tanh(±20) is ±1 to the last bit, and sech² there 2e-17):
+    the same values in double precision, and no overflow in the derivatives. Why: UFL differentiates tanh
+    through sech y = 2 cosh y / (cosh 2y + 1), whose own derivative (the Jacobian of the collar's energy) is
+    inf/inf = nan once |2y| > 710, i.e. more than 355 w from a band edge (89 nm for w = 0.25 nm): the 3D
+    tubule with its collar at the tip, 90 nm above the flat edge, had a nan Jacobian there.
     """
     import ufl
 
     e0, e1 = edges(1.0, side)          # edges per unit width
-    return 0.5 * (ufl.tanh((d - e0 * width) / w) - ufl.tanh((d - e1 * width) / w))
+
+    def tanh(y):
+        return ufl.tanh(ufl.max_value(ufl.min_value(y, TANH_CLIP), -TANH_CLIP))
+    return 0.5 * (tanh((d - e0 * width) / w) - tanh((d - e1 * width) / w))
 
 
 def band_slope(d, width: float, w: float, side: str = "centred"):
