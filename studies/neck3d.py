@@ -128,8 +128,8 @@ def unpinched_collar_radius(cfg) -> float:
 def build_model(cfg, comm=None):
     """The 3D shell of the config's case (:func:`reference_profile`), at its unpinched reference (not yet
     solved). Both edges clamped (u = 0, the normal held: the tubule's tip hole too), except the cap's pole
-    hole (x = y = 0 and the normal held, free to rise); the collar ring at the collar's reference arc length ("lagrangian") or
-    height ("ale")."""
+    hole (x = y = 0 and the normal held, free to rise); the collar ring at the collar's reference arc length
+    ("lagrangian") or height ("ale")."""
     from geometry import charts
     from solvers import shell3d
 
@@ -140,8 +140,8 @@ def build_model(cfg, comm=None):
     kwargs = {} if comm is None else {"comm": comm}
     size = _size_function(cfg, s_collar)
     if cfg.study.case in ("cap", "tubule"):
-        # the pole (the tubule's tip): r falls to the hole's 1 nm, so the size is capped by the neck's rule h ≤ 2πr/n, as every
-        # remesh has it; without it the quick mesh's 4 nm elements covered the hole's region whole. The tube
+        # the pole (the tubule's tip): r falls to the hole's 1 nm, so the size is capped by the neck's rule
+        # h ≤ 2πr/n, as every remesh has it; without it the quick mesh's 4 nm elements covered the hole's region whole. The tube
         # and the base keep their documented meshes (the cap would change the coarse ones, whose 8 nm exceed
         # 2πR/24)
         from solvers.remesh import around_capped_size

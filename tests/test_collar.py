@@ -150,3 +150,36 @@ def test_ufl_band_is_the_numpy_band_on_a_3d_surface():
         else V.element.interpolation_points
     f.interpolate(fem.Expression(band_ufl(z_nodes - z_p, width, w), expr_points))
     np.testing.assert_allclose(f.x.array, band(z_nodes.x.array - z_p, width, w), rtol=0, atol=1e-12)
+
+
+def test_ufl_band_has_finite_second_derivatives_far_from_the_band():
+    """band_ufl's second derivative (what the Jacobian of the collar's energy holds) is finite and zero
+    100 nm from a 0.25 nm tanh edge, and equals numpy's band'' next to it. Without the clipped arguments UFL's
+    sech (2 cosh y / (cosh 2y + 1)) gave inf/inf = nan beyond 89 nm: the 3D tubule's collar at its tip, 90 nm
+    above the flat edge (benchmarks/neck3d_tubule.md)."""
+    import numpy as np
+    import ufl
+    from dolfinx import fem
+    from dolfinx.mesh import create_unit_interval
+    from mpi4py import MPI
+
+    from constrict import compat
+    from weakforms.collar import band, band_ufl
+
+    width, w = 1.0, 0.25
+    mesh = create_unit_interval(MPI.COMM_SELF, 4)
+    V = compat.lagrange_space(mesh, 1)
+    d = fem.Function(V)
+    d.interpolate(lambda x: np.full(x.shape[1], 0.0))
+    points = V.element.interpolation_points() if callable(getattr(V.element, "interpolation_points", None)) \
+        else V.element.interpolation_points
+    for distance in (-100.0, -95.0, 0.4, 100.0):
+        d.x.array[:] = distance
+        var = ufl.variable(d)
+        second = ufl.diff(ufl.diff(band_ufl(var, width, w), var), var)
+        f = fem.Function(V)
+        f.interpolate(fem.Expression(second, points))
+        h = 1e-4
+        numeric = (band(distance + h, width, w) - 2 * band(distance, width, w) + band(distance - h, width, w)) / h ** 2
+        assert np.all(np.isfinite(f.x.array)), distance
+        np.testing.assert_allclose(f.x.array, numeric, rtol=1e-5, atol=1e-12)
