@@ -141,9 +141,9 @@ def build_model(cfg, comm=None):
     size = _size_function(cfg, s_collar)
     if cfg.study.case in ("cap", "tubule"):
         # the pole (the tubule's tip): r falls to the hole's 1 nm, so the size is capped by the neck's rule
-        # h ≤ 2πr/n, as every remesh has it; without it the quick mesh's 4 nm elements covered the hole's region whole. The tube
-        # and the base keep their documented meshes (the cap would change the coarse ones, whose 8 nm exceed
-        # 2πR/24)
+        # h ≤ 2πr/n, as every remesh has it; without it the quick mesh's 4 nm elements covered the hole's
+        # region whole. The tube and the base keep their documented meshes (the cap would change the coarse
+        # ones, whose 8 nm exceed 2πR/24)
         from solvers.remesh import around_capped_size
 
         size = around_capped_size(profile, size, cfg.fem.neck_elements_around)
