@@ -4,7 +4,8 @@ The reference surface is the axisymmetric model's unpinched whole tubule (flat e
 tube pulled out of it to a 1 nm tip hole held at z = 100 nm) revolved, both edges clamped (the twin's
 ``height = "fixed"``), tension reservoir; the collar a band in the current height at z = 50 nm on the tube,
 along the normal (the twin's ``measure = "spatial"``). Quick config: the 4/1 nm mesh, collar radius from the
-unpinched 19.0 nm to 15 nm in two steps of 2 nm, each re-solved with N̂ moved to the state's normal.
+unpinched 19.0 nm to 15 nm in one step of 4 nm, re-solved with N̂ moved to the state's normal (the same state
+as after two steps of 2 nm, to 3e-7).
 
 Measured (benchmarks/neck3d_tubule.md): unpinched collar radius 19.0053 nm against the twin's 19.0303 nm
 (−0.13 %), a discretisation error of the free tube's radius (8/2 nm: −0.44 %, 6/1.5: −0.31 %); line
