@@ -62,3 +62,18 @@ def run_constrict():
         return subprocess.run(cmd, env=full_env, capture_output=True, text=True, timeout=timeout)
 
     return run
+
+
+def neck3d_study(run_constrict, outdir: Path, config: str, timeout: float = 1800):
+    """Run the 3D neck config ``config`` into ``outdir`` (one process) and read what it wrote: (summary.json,
+    the rows of series_3d.csv, the rows of series_axisym.csv) as dicts of strings."""
+    import csv
+    import json
+
+    res = run_constrict([config], outdir, timeout=timeout)
+    assert res.returncode == 0, res.stderr[-3000:]
+
+    def rows(name):
+        with open(outdir / name, newline="") as fh:
+            return list(csv.DictReader(fh))
+    return json.loads((outdir / "summary.json").read_text()), rows("series_3d.csv"), rows("series_axisym.csv")

@@ -20,22 +20,16 @@ processes (slow test; measured with k_r = 100) every row agrees to 2e-13.
 from __future__ import annotations
 
 import csv
-import json
 
 import pytest
+
+from conftest import neck3d_study
 
 
 @pytest.fixture(scope="module")
 def base_run(run_constrict, tmp_path_factory):
     out = tmp_path_factory.mktemp("base3d") / "run"
-    res = run_constrict(["neck3d_base_quick"], out, timeout=1800)
-    assert res.returncode == 0, res.stderr[-3000:]
-    summary = json.loads((out / "summary.json").read_text())
-    with open(out / "series_3d.csv", newline="") as fh:
-        rows = list(csv.DictReader(fh))
-    with open(out / "series_axisym.csv", newline="") as fh:
-        twin = list(csv.DictReader(fh))
-    return out, summary, rows, twin
+    return (out, *neck3d_study(run_constrict, out, "neck3d_base_quick"))
 
 
 def test_unpinched_3d_base_is_the_axisymmetric_equilibrium(base_run):

@@ -15,23 +15,15 @@ versions' meshes differ by (the base: 0.02 %).
 """
 from __future__ import annotations
 
-import csv
-import json
-
 import pytest
+
+from conftest import neck3d_study
 
 
 @pytest.fixture(scope="module")
 def tubule_run(run_constrict, tmp_path_factory):
     out = tmp_path_factory.mktemp("tubule3d") / "run"
-    res = run_constrict(["neck3d_tubule_quick"], out, timeout=1800)
-    assert res.returncode == 0, res.stderr[-3000:]
-    summary = json.loads((out / "summary.json").read_text())
-    with open(out / "series_3d.csv", newline="") as fh:
-        rows = list(csv.DictReader(fh))
-    with open(out / "series_axisym.csv", newline="") as fh:
-        twin = list(csv.DictReader(fh))
-    return out, summary, rows, twin
+    return (out, *neck3d_study(run_constrict, out, "neck3d_tubule_quick"))
 
 
 def test_unpinched_3d_tubule_is_the_axisymmetric_equilibrium(tubule_run):
