@@ -3,7 +3,7 @@
     .venv/bin/python benchmarks/twin_table.py RUN_DIR... [--at 15 10 5]
 
 Per run (its config.toml, summary.json and series_3d.csv, as `constrict run` writes them): the mesh (far /
-collar element size, nm), dofs, the unpinched collar radius against the twin's, the continuation's wall
+collar element size, nm), dofs of the first mesh, the unpinched collar radius against the twin's, the continuation's wall
 time and its Newton iterations (first solves plus normal passes, over every recorded step), the remeshes,
 and at each radius of ``--at`` the relative line-load difference from the twin of the recorded state
 nearest to it (its collar radius in brackets: the steps need not land on it; – where none is within
@@ -28,7 +28,7 @@ def _row(run: Path, radii) -> list[str]:
     fem = config["fem"]
     r0 = float(rows[0]["collar_radius_nm"])
     iterations = sum(int(r["newton_iterations"]) + int(r["relax_iterations"] or 0) for r in rows[1:])
-    cells = [f"{fem['mesh_size']:g} / {fem['collar_mesh_size']:g}", f"{summary['dofs']:,}",
+    cells = [f"{fem['mesh_size']:g} / {fem['collar_mesh_size']:g}", f"{int(rows[0]['dofs']):,}",
              f"{r0:.4f} ({100 * (r0 / twin_r0 - 1):+.2f} %)", f"{summary['curve_time_s']:.0f}", str(iterations),
              str(len(summary["remeshes"]))]
     for radius in radii:
@@ -45,7 +45,7 @@ def main(argv=None) -> None:
     parser.add_argument("runs", nargs="+", type=Path)
     parser.add_argument("--at", nargs="+", type=float, default=[15.0, 10.0, 5.0], help="collar radii (nm)")
     args = parser.parse_args(argv)
-    head = (["mesh (nm)", "dofs", "unpinched collar radius (nm, vs twin)", "curve (s)", "Newton iterations",
+    head = (["mesh (nm)", "dofs (first mesh)", "unpinched collar radius (nm, vs twin)", "curve (s)", "Newton iterations",
              "remeshes"] + [f"line load vs twin at {r:g} nm" for r in args.at])
     print("| " + " | ".join(head) + " |")
     print("|" + "---|" * len(head))
