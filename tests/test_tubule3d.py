@@ -9,9 +9,10 @@ as after two steps of 2 nm, to 3e-7).
 
 Measured (benchmarks/neck3d_tubule.md): unpinched collar radius 19.0053 nm against the twin's 19.0303 nm
 (−0.13 %), a discretisation error of the free tube's radius (8/2 nm: −0.44 %, 6/1.5: −0.31 %); line
-load at 15 nm 0.33345 pN/nm against the twin's 0.33682 (−1.00 %; −1.59 % at 17 nm). The bounds are the issue's quick-mesh
-2 % for the line load and, for the unpinched radius, 0.25 %: this mesh's error with the margin that two gmsh
-versions' meshes differ by (the base: 0.02 %).
+load at 15 nm 0.33345 pN/nm against the twin's 0.33682 (−1.00 %). The bounds are the issue's quick-mesh 2 %
+for the line load and, for the unpinched radius, 0.25 %: this mesh's error with the margin that two gmsh
+versions' meshes differ by (the base: 0.02 %). Debian 13 passes them too. One process and two give the same
+rows to 12 digits (benchmarks/neck3d_tubule.md).
 """
 from __future__ import annotations
 
