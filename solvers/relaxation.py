@@ -177,7 +177,8 @@ def solve_by_flow(model, rules: RelaxationRules, start, failed, what: str):
     ``save()``, at the load wanted), :func:`relax` to an equilibrium of the model itself (its last, frictionless
     solve; not required stable). Returns a converged :class:`solvers.newton.NewtonResult` (its iterations: the
     failed solve's and the flow's), or ``failed`` (the Newton result that failed; None where no Newton solve
-    was tried) with the flow's reason added and the model back at ``start``. ``what`` names the solve in the log. Collective.
+    was tried) with the flow's reason added and the model back at ``start``. ``what`` names the solve in the
+    log. Collective.
 
     No second solve follows the flow's end: measured on the CI tube's buckled branch at 18.38 nm, one from
     there, with N̂ moved to that state, diverged (benchmarks/ale3d.md, "The buckled branch past 18.75 nm")."""
