@@ -3,11 +3,15 @@
 # make test-all   set up, then all tests, slow ones included
 # make setup      Debian packages + .venv + editable install (scripts/setup.sh)
 # Variables: CONFIG (default quick), ARGS (more `constrict run` arguments),
-#            PYTEST_ARGS (more pytest arguments).
+#            PYTEST_ARGS (more pytest arguments), TEST_WORKERS (pytest-xdist workers,
+#            default 2: one per core; a test file stays on one worker, so its
+#            module fixtures are built once; TEST_WORKERS=0 runs in this process).
 PY := .venv/bin/python
 CONFIG ?= quick
 ARGS ?=
 PYTEST_ARGS ?=
+TEST_WORKERS ?= 2
+XDIST = $(if $(filter 0,$(TEST_WORKERS)),,-n $(TEST_WORKERS) --dist loadfile)
 
 .PHONY: setup run test test-all list clean-runs
 
@@ -21,10 +25,10 @@ list: setup
 	@$(PY) -m constrict.cli list
 
 test: setup
-	$(PY) -m pytest -q $(PYTEST_ARGS)
+	$(PY) -m pytest -q $(XDIST) $(PYTEST_ARGS)
 
 test-all: setup
-	$(PY) -m pytest -q -m "" $(PYTEST_ARGS)
+	$(PY) -m pytest -q -m "" $(XDIST) $(PYTEST_ARGS)
 
 clean-runs:
 	rm -rf runs

@@ -4,7 +4,8 @@
 # (well under a second) when nothing is missing.
 #
 #   1. Debian packages (dolfinx, gmsh, PETSc/SLEPc, scipy, matplotlib, meshio + h5py for the
-#      field files, hypothesis for the fuzz test, venv, make; with the viz extra also the
+#      field files, hypothesis for the fuzz test, pytest-xdist to run the tests on both cores,
+#      venv, make; with the viz extra also the
 #      off-screen OpenGL that pyvista renders with: Mesa's EGL and OSMesa):
 #      checked with dpkg-query; only if one is missing: apt-get update + install
 #      (through sudo when not root). Same names on Debian 12 and 13.
@@ -25,7 +26,8 @@ VENV=${VENV:-.venv}
 EXTRAS=${SETUP_EXTRAS:-test,viz}
 PYTHON=/usr/bin/python3
 PKGS=(python3-dolfinx-real python3-gmsh python3-petsc4py-real python3-slepc4py-real libopenblas0-pthread
-      python3-scipy python3-matplotlib python3-meshio python3-h5py python3-hypothesis python3-venv make)
+      python3-scipy python3-matplotlib python3-meshio python3-h5py python3-hypothesis python3-pytest-xdist
+      python3-venv make)
 # Off-screen rendering for the viz extra (measured: PyPI's VTK 9.7 draws through EGL with
 # Mesa's software driver, and through OSMesa; constrict.render probes which one works)
 if [[ ,$EXTRAS, == *,viz,* ]]; then PKGS+=(libegl1 libegl-mesa0 libgl1-mesa-dri libosmesa6); fi
