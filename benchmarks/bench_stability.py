@@ -1,13 +1,17 @@
 """The stability check on the 3D tube (issue #8): its cost, and its dependence on the stabilisation.
 
-Part 1, cost. For each mesh (``--meshes far,collar``), the unpinched tube of
-``neck3d_tube_quick`` with those sizes is solved at zero load; at that state
-each of these is timed ``--repeat`` times (median, min-max):
+Part 1, cost. For each mesh (``--meshes far,collar``), the unpinched state of
+``--config`` (default ``neck3d_tube_quick``, the Lagrangian tube; ``--set
+key=value`` overrides it as ``constrict run --set`` does) with those sizes is
+solved at zero load; at that state each of these is timed ``--repeat`` times
+(median, min-max):
 
 * one Newton iteration as the solver does it: residual and Jacobian assembly,
   MUMPS LU factorization and solve (``pc_type lu``, the default);
 * the inertia test: Hessian assembly and MUMPS LDLᵀ (Cholesky, SYM = 2) with
-  the inertia read from the factors (:meth:`ShellModel.stability`);
+  the inertia read from the factors (:meth:`ShellModel.stability`; the ALE
+  model's: the saddle point of the Hessian and its mesh-rule rows,
+  :meth:`solvers.ale3d.AleShellModel.stability`);
 * the lowest constrained mode by inverse iteration on those factors
   (:meth:`ShellModel.lowest_mode`, 40 iterations at most).
 
@@ -20,8 +24,10 @@ control (dead load) and radius control (bordered); and where s ≥ 0.1 leaves
 negative pivots, the six eigenpairs nearest zero (SLEPc shift-invert).
 
     .venv/bin/python benchmarks/bench_stability.py --meshes 6,1.5 4,1 3,0.75 --radius 17 15.5
+    .venv/bin/python benchmarks/bench_stability.py --config neck3d_buckling_quick --meshes 4,1 2.5,0.625 \
+        --no-part2
 
-(``--meshes`` with no value: part 2 only).
+(``--meshes`` with no value: part 2 only; part 2 is the Lagrangian tube's).
 
 prints Markdown tables (kept in benchmarks/stability.md). Run it alone on the
 machine: the figures are wall times.
@@ -72,6 +78,10 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--meshes", nargs="*", default=["6,1.5", "4,1", "3,0.75"],
                     help="far,collar element sizes (nm)")
+    ap.add_argument("--config", default="neck3d_tube_quick", help="part 1's config (name or path)")
+    ap.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                    help="a config override for part 1 (repeatable)")
+    ap.add_argument("--no-part2", dest="part2", action="store_false", help="part 1 only")
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--radius", nargs="*", type=float, default=[17.0, 15.5],
                     help="collar radii (nm, decreasing) of the part-2 states beside the unpinched one")
@@ -80,11 +90,11 @@ def main(argv=None) -> int:
     rows = []
     for spec in args.meshes:
         far, collar = (float(v) for v in spec.split(","))
-        cfg = load_config("neck3d_tube_quick", [f"fem.mesh_size={far}", f"fem.collar_mesh_size={collar}"])
+        cfg = load_config(args.config, [*args.overrides, f"fem.mesh_size={far}", f"fem.collar_mesh_size={collar}"])
         model = neck3d.build_model(cfg)
         result = model.solve_at(0.0)
         if not result.converged:
-            print(f"mesh {spec}: the unpinched tube did not converge ({result.reason_name})", file=sys.stderr)
+            print(f"mesh {spec}: the unpinched state did not converge ({result.reason_name})", file=sys.stderr)
             return 1
         model.stability()             # compile and first symbolic factorization outside the timing
         model.lowest_mode(max_it=40)
@@ -98,8 +108,9 @@ def main(argv=None) -> int:
     fmt = lambda t: f"{t[0]:.2f} ({t[1]:.2f}–{t[2]:.2f})"  # noqa: E731
     if rows:
         cost_table(rows, fmt)
-    print()
-    scale_table(args.radius, args.scales)
+    if args.part2:
+        print()
+        scale_table(args.radius, args.scales)
     return 0
 
 
@@ -109,7 +120,7 @@ def cost_table(rows, fmt):
     print("|---|---|---|---|---|---|---|---|")
     for spec, dofs, tn, ti, tm, inertia, mode, shape in rows:
         print(f"| {spec.replace(',', '/')} | {dofs:,} | {fmt(tn)} | {fmt(ti)} | {ti[0] / tn[0]:.2f} | {fmt(tm)} | "
-              f"{inertia.verdict} ({inertia.negative} = {inertia.expected} λ dofs) | "
+              f"{inertia.verdict} ({inertia.negative} = {inertia.expected} constraint rows) | "
               f"{mode.value:.4e}, {shape['mode_number']}, {mode.residual:.1e} ({mode.iterations} it) |")
 
 
