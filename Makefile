@@ -12,6 +12,9 @@ ARGS ?=
 PYTEST_ARGS ?=
 TEST_WORKERS ?= 2
 XDIST = $(if $(filter 0,$(TEST_WORKERS)),,-n $(TEST_WORKERS) --dist loadfile)
+# one BLAS thread per process beside the workers: OpenBLAS's default (a thread per core in every process)
+# spun two workers' threads against each other (100x the context switches, 8x the system time)
+THREADS = $(if $(filter 0,$(TEST_WORKERS)),,OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1)
 
 .PHONY: setup run test test-all list clean-runs
 
@@ -25,10 +28,10 @@ list: setup
 	@$(PY) -m constrict.cli list
 
 test: setup
-	$(PY) -m pytest -q $(XDIST) $(PYTEST_ARGS)
+	$(THREADS) $(PY) -m pytest -q $(XDIST) $(PYTEST_ARGS)
 
 test-all: setup
-	$(PY) -m pytest -q -m "" $(XDIST) $(PYTEST_ARGS)
+	$(THREADS) $(PY) -m pytest -q -m "" $(XDIST) $(PYTEST_ARGS)
 
 clean-runs:
 	rm -rf runs

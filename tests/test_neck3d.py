@@ -3,8 +3,9 @@
 Checks: the conformal chart of a profile, the ring's Fourier analysis, the
 unpinched tube as a discrete equilibrium, the stability count on states of
 known verdict, radius control (bordered Newton) against pressure control at
-the same state, one process against two, and the 3D line load against the
-axisymmetric model of the same problem (area-fixed tube, material band).
+the same state, and the 3D line load against the axisymmetric model of the
+same problem (area-fixed tube, material band). One process against two:
+tests/test_neck3d_parallel.py.
 """
 from __future__ import annotations
 
@@ -242,21 +243,6 @@ def test_turning_the_mesh_about_the_axis_changes_no_metric(quick_tube):
     assert other["stable"] and base["stable"] and other["n"] == base["n"] == 1
     for key in ("line_load_pN_per_nm", "bending_energy_pNnm", "pinch_radius_nm", "axial_force_pN", "theta"):
         assert other[key] == pytest.approx(base[key], rel=5e-3), (key, base[key], other[key])
-
-
-NECK_QUICK = ["neck3d_tube_quick", "--set", "control.radius_min=19", "--set", "study.compare_axisym=false",
-              "--set", "output.every=1", "--set", "output.figures=false"]
-
-
-def test_two_processes_give_the_serial_curve(run_constrict, tmp_path):
-    """`mpirun -n 2 constrict run neck3d_tube_quick` (to r_c = 19 nm) gives the serial series: every
-    global measure is reduced over both processes (the collar radius, the bordered constraint's
-    gradient, the pinch radius, the ring's Fourier modes, the axial force)."""
-    from series_check import assert_same_series, serial_and_parallel
-
-    rows = serial_and_parallel(run_constrict, NECK_QUICK, tmp_path)
-    assert_same_series(rows[1], rows[2])
-    assert float(rows[2][-1]["collar_radius_nm"]) == pytest.approx(19.0, abs=1e-6)   # the last target
 
 
 @pytest.mark.slow       # 5 min on the Lagrangian shell; the ALE twins of the default run: test_base3d, test_cap3d
