@@ -24,7 +24,7 @@ control (dead load) and radius control (bordered); and where s ≥ 0.1 leaves
 negative pivots, the six eigenpairs nearest zero (SLEPc shift-invert).
 
     .venv/bin/python benchmarks/bench_stability.py --meshes 6,1.5 4,1 3,0.75 --radius 17 15.5
-    .venv/bin/python benchmarks/bench_stability.py --config neck3d_buckling_quick --meshes 4,1 2.5,0.625 \
+    .venv/bin/python benchmarks/bench_stability.py --config neck3d_buckling_quick --meshes 4,1 2.75,0.6875 \
         --no-part2
 
 (``--meshes`` with no value: part 2 only; part 2 is the Lagrangian tube's).
