@@ -12,8 +12,9 @@ ARGS ?=
 PYTEST_ARGS ?=
 TEST_WORKERS ?= 2
 XDIST = $(if $(filter 0,$(TEST_WORKERS)),,-n $(TEST_WORKERS) --dist loadfile)
-# one BLAS thread per process beside the workers: OpenBLAS's default (a thread per core in every process)
-# spun two workers' threads against each other (100x the context switches, 8x the system time)
+# one BLAS thread per process beside the workers: OpenBLAS's default starts a thread per core in every
+# process (measured on one test file with another job on the machine: 100x the involuntary context
+# switches, 8x the system time, 1.5x the wall time of one thread)
 THREADS = $(if $(filter 0,$(TEST_WORKERS)),,OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1)
 
 .PHONY: setup run test test-all list clean-runs
