@@ -10,8 +10,10 @@ solved at zero load; at that state each of these is timed ``--repeat`` times
   MUMPS LU factorization and solve (``pc_type lu``, the default);
 * the inertia test: Hessian assembly and MUMPS LDLᵀ (Cholesky, SYM = 2) with
   the inertia read from the factors (:meth:`ShellModel.stability`; the ALE
-  model's: the saddle point of the Hessian and its mesh-rule rows,
-  :meth:`solvers.ale3d.AleShellModel.stability`);
+  model's, :meth:`solvers.ale3d.AleShellModel.stability`: the saddle point of
+  the Hessian and its mesh-rule rows, and where the mesh equation is
+  "normal" also ZᵀHZ on the nodal basis Z of the rules' kernel, column
+  "reduction");
 * the lowest constrained mode by inverse iteration on those factors
   (:meth:`ShellModel.lowest_mode`, 40 iterations at most).
 
@@ -96,14 +98,20 @@ def main(argv=None) -> int:
         if not result.converged:
             print(f"mesh {spec}: the unpinched state did not converge ({result.reason_name})", file=sys.stderr)
             return 1
-        model.stability()             # compile and first symbolic factorization outside the timing
-        model.lowest_mode(max_it=40)
         newton_iteration(model)
         t_newton = timed(lambda: newton_iteration(model), args.repeat)
-        t_inertia = timed(model.stability, args.repeat)
-        t_mode = timed(lambda: model.lowest_mode(max_it=40), args.repeat)
-        inertia, (mode, shape) = t_inertia[3], t_mode[3]
-        rows.append((spec, model.num_dofs, t_newton, t_inertia, t_mode, inertia, mode, shape))
+        # the ALE model's reduced tangent both ways where the nodal basis applies (the same state and run)
+        reductions = (["saddle", "nodal"] if getattr(model, "nodal_kernel_applies", False)
+                      and model.stability_tangent == "reduced" else [None])
+        for reduction in reductions:
+            if reduction is not None:
+                model.set_stability_basis(reduction)
+            model.stability()             # compile and first symbolic factorization outside the timing
+            model.lowest_mode(max_it=40)
+            t_inertia = timed(model.stability, args.repeat)
+            t_mode = timed(lambda: model.lowest_mode(max_it=40), args.repeat)
+            inertia, (mode, shape) = t_inertia[3], t_mode[3]
+            rows.append((spec, model.num_dofs, reduction or "–", t_newton, t_inertia, t_mode, inertia, mode, shape))
         print(f"mesh {spec}: {model.num_dofs} dofs done", file=sys.stderr, flush=True)
     fmt = lambda t: f"{t[0]:.2f} ({t[1]:.2f}–{t[2]:.2f})"  # noqa: E731
     if rows:
@@ -115,11 +123,12 @@ def main(argv=None) -> int:
 
 
 def cost_table(rows, fmt):
-    print("| mesh far/collar (nm) | dofs | Newton iteration, LU (s) | inertia, LDLᵀ (s) | ratio | "
+    print("| mesh far/collar (nm) | dofs | reduction | Newton iteration, LU (s) | inertia, LDLᵀ (s) | ratio | "
           "lowest mode, ≤ 40 inverse iterations (s) | verdict | θ (pN/nm³), n, residual |")
-    print("|---|---|---|---|---|---|---|---|")
-    for spec, dofs, tn, ti, tm, inertia, mode, shape in rows:
-        print(f"| {spec.replace(',', '/')} | {dofs:,} | {fmt(tn)} | {fmt(ti)} | {ti[0] / tn[0]:.2f} | {fmt(tm)} | "
+    print("|---|---|---|---|---|---|---|---|---|")
+    for spec, dofs, reduction, tn, ti, tm, inertia, mode, shape in rows:
+        print(f"| {spec.replace(',', '/')} | {dofs:,} | {reduction} | {fmt(tn)} | {fmt(ti)} | {ti[0] / tn[0]:.2f} | "
+              f"{fmt(tm)} | "
               f"{inertia.verdict} ({inertia.negative} = {inertia.expected} constraint rows) | "
               f"{mode.value:.4e}, {shape['mode_number']}, {mode.residual:.1e} ({mode.iterations} it) |")
 

@@ -788,6 +788,12 @@ class Neck3dFemSection:
                                doc='"ale": the stability tangent: "reduced" (the Hessian on the motions the mesh '
                                    'rules allow: a saddle point, no parameter) or "penalty" (Hessian + '
                                    'tangential_stiffness on all tangential motion)')
+    ale_stability_basis: str = param("nodal", type=str, choices=("nodal", "saddle"),
+                                     doc='"ale", ale_stability "reduced": how the Hessian is restricted to the '
+                                         'mesh rules\' kernel: "nodal" (one normal column per node, '
+                                         'solvers/ale3d.py mesh_rule_kernel; used with mesh_equation "normal", '
+                                         'else the saddle point) or "saddle" (the saddle point with the mesh rows). '
+                                         'The same count and eigenvalues; "nodal" is the smaller system')
     shear_modulus: float = param(1.0, type=float, units="pN/nm", ge=0.0, le=TENSION_MAX,
                                  doc="μ0 of the shear stabilisation (updated reference: the last converged state)")
     shear_projection: str = param("tangential", type=str, choices=("tangential", "none"),

@@ -161,11 +161,13 @@ from weakforms import collar as collar_band
 from weakforms import helfrich as hf
 
 __all__ = ["SpatialCollar", "MidEdgeRule", "RingRule", "AleShellModel", "SlavedMeshEquation", "STABILITY_TANGENTS",
-           "turn_towards",
+           "STABILITY_BASES", "turn_towards",
            "MESH_EQUATIONS", "NORMAL_DISPLACEMENTS", "TENSIONS", "mesh_energy_density"]
 
 #: the tangents of :meth:`AleShellModel.stability` (module docstring, "Stability")
 STABILITY_TANGENTS = ("reduced", "penalty")
+#: how the "reduced" tangent is restricted to the mesh rules' kernel (:attr:`AleShellModel.stability_reduction`)
+STABILITY_BASES = ("nodal", "saddle")
 #: the mesh energies of :func:`mesh_energy_density`
 MESH_EQUATIONS = ("harmonic", "stretched", "winslow", "normal")
 #: what the "normal" mesh equation holds along N̂ (:meth:`AleShellModel._mesh_displacement`)
@@ -502,7 +504,7 @@ class AleShellModel(ShellModel):
 
     def __init__(self, chart, embedding, coordinate, membrane, fem_options, edges: dict, collar: dict,
                  comm=None, mesh_stiffness: float = 1.0, tangential_stiffness: float = 100.0,
-                 midedge_stiffness: float = 100.0, stability_tangent: str = "reduced",
+                 midedge_stiffness: float = 100.0, stability_tangent: str = "reduced", stability_basis: str = "nodal",
                  ring_stiffness: float = RING_STIFFNESS,
                  slaved_midedges: bool = False, mesh_equation: str = "harmonic", mesh_length: float = 20.0,
                  tension: str = "reservoir", pole_blend: float = 0.0, ring_blend: float = 0.0,
@@ -524,6 +526,9 @@ class AleShellModel(ShellModel):
         self._mesh_length = float(mesh_length)
         self._stability_tangent = None
         self.set_stability_tangent(stability_tangent)
+        if stability_basis not in STABILITY_BASES:
+            raise ValueError(f"stability_basis must be one of {STABILITY_BASES}, got {stability_basis!r}")
+        self._stability_basis = stability_basis
         self._mesh_jacobian = None
         self._mesh_stiffness = float(mesh_stiffness)
         self._midedge_stiffness = float(midedge_stiffness)
@@ -538,6 +543,7 @@ class AleShellModel(ShellModel):
         self._setup = dict(membrane=membrane, fem_options=fem_options, edges=edges, collar=collar, comm=comm,
                            mesh_stiffness=mesh_stiffness, tangential_stiffness=tangential_stiffness,
                            midedge_stiffness=midedge_stiffness, stability_tangent=stability_tangent,
+                           stability_basis=stability_basis,
                            ring_stiffness=ring_stiffness, slaved_midedges=slaved_midedges,
                            mesh_equation=mesh_equation, mesh_length=mesh_length, tension=tension,
                            pole_blend=pole_blend, ring_blend=ring_blend)
@@ -966,7 +972,12 @@ class AleShellModel(ShellModel):
         from solvers.stability import InertiaCheck, ReducedInertia
 
         if self._inertia is None:
-            if self._stability_tangent == "reduced":
+            if self._stability_tangent == "reduced" and self.stability_reduction == "nodal":
+                self._inertia = ReducedInertia([self._compiled_hessian()], self.bcs,
+                                               self._area_row if self.tension_mode == "area" else None,
+                                               self.comm, prefix=PETSC_PREFIX + "ale_stability_",
+                                               basis=self.mesh_rule_kernel)
+            elif self._stability_tangent == "reduced":
                 self._inertia = ReducedInertia([self._compiled_hessian()], self.bcs, self.constraint_rows,
                                                self.comm, prefix=PETSC_PREFIX + "ale_stability_")
             else:
@@ -981,6 +992,19 @@ class AleShellModel(ShellModel):
                                              self.comm, prefix=PETSC_PREFIX + "ale_stability_")
         border = self._radius_constraint()[1] if self.control == "radius" else None
         return self._inertia.count(border)
+
+    @property
+    def stability_reduction(self) -> str:
+        """How the "reduced" tangent is restricted to ker C: "nodal" (ZᵀHZ with Z = :meth:`mesh_rule_kernel`,
+        bordered by the area row under ``tension = "area"``), where ``stability_basis`` is "nodal" and
+        :attr:`nodal_kernel_applies`; else "saddle" (the saddle point with C's rows)."""
+        return "nodal" if self._stability_basis == "nodal" and self.nodal_kernel_applies else "saddle"
+
+    def _area_row(self):
+        """The area gradient gᵀ as a one-row Mat (the fixed-area tube's constraint row; collective)."""
+        from solvers.stability import row_matrix
+
+        return row_matrix(self._area_constraint()[1])
 
     def _compiled_hessian(self):
         """Hess Π (``_hessian``), compiled as the Jacobian is (``jacobian_blocks``)."""
@@ -1000,6 +1024,15 @@ class AleShellModel(ShellModel):
             self._inertia = None
         self._stability_tangent = kind
 
+    def set_stability_basis(self, kind: str):
+        """Choose how the "reduced" tangent is restricted (:attr:`stability_reduction`): "nodal" or "saddle"."""
+        if kind not in STABILITY_BASES:
+            raise ValueError(f"stability_basis must be one of {STABILITY_BASES}, got {kind!r}")
+        if kind != self._stability_basis and getattr(self, "_inertia", None) is not None:
+            self._inertia.destroy()
+            self._inertia = None
+        self._stability_basis = kind
+
     def constraint_rows(self):
         """The rows C of the reduced stability tangent: :meth:`mesh_rule_rows`, and with ``tension = "area"``
         the area gradient gᵀ (the tension's constraint; the Hessian already holds Λ Hess A). A new Mat."""
@@ -1017,6 +1050,124 @@ class AleShellModel(ShellModel):
         Dirichlet conditions leave free, T = (T₁, T₂) an orthonormal basis of the plane across N̂ at
         the node (the mesh rows of the Newton Jacobian, in the tangent plane where they act; Dirichlet
         columns zero). A PETSc Mat, new at each call (collective)."""
+        J = self._mesh_rule_jacobian()
+        T = self._tangent_rows()
+        C = T.matMult(J)
+        T.destroy()
+        return C
+
+    @property
+    def nodal_kernel_applies(self) -> bool:
+        """Whether :meth:`mesh_rule_kernel` gives ker C: the "normal" mesh equation, mid-edge nodes not slaved
+        (each node's mesh rows then involve the node itself and, for a mid-edge node, its edge's vertices)."""
+        return self._mesh_equation == "normal" and self.mesh_term is None
+
+    def mesh_rule_kernel(self):
+        """Z, a basis of ker C (C = :meth:`mesh_rule_rows`) with one column per node that has mesh rows and one
+        per free component of a node that Dirichlet conditions fix in part (a PETSc Mat, unknowns × reduced;
+        new at each call; collective). Only where :attr:`nodal_kernel_applies`.
+
+        With J the mesh rows' Jacobian (:meth:`_mesh_rule_jacobian`), c the nodes with mesh rows, f the free
+        components of the partly fixed nodes, δu ∈ ker C iff Tᵀ(J_cc δu_c + J_cf δu_f) = 0. J's rows lie in the
+        plane across N̂ (every mesh row is tested there), so that is J_cc δu_c + J_cf δu_f = 0, and adding the
+        node's N̂N̂ᵀ to J_cc's diagonal blocks (D̃ = D + N̂N̂ᵀ; TᵀN̂ = 0) makes it solvable:
+
+            δu_c = J̃⁻¹ (N̂ a − J_cf δu_f),     a ∈ ℝ^c, δu_f free,     J̃⁻¹ = D̃⁻¹ − D̃⁻¹ E D̃⁻¹,
+
+        E the off-diagonal blocks, nilpotent (E² = 0): the "normal" equation's vertex rows (integrated at the
+        vertices) hold only their own node, and a mid-edge node's rows (:class:`MidEdgeRule`) hold its two
+        vertices besides. So a vertex's column is d = D̃⁻¹N̂ on its own rows (N̂ itself when no ring rule acts
+        there) and −D̃_m⁻¹E_mv d on each of its edges' mid-edge rows (½(I − N̂_mN̂_mᵀ)d): the mid-edge nodes
+        follow their chords. The result is checked: ‖CZ‖ must vanish to rounding, else RuntimeError."""
+        if not self.nodal_kernel_applies:
+            raise RuntimeError("the nodal kernel basis needs the 'normal' mesh equation with unslaved mid-edge nodes")
+        J = self._mesh_rule_jacobian()
+        rule = self.midedge_rule
+        owned, glob = rule.owned, rule.global_index
+        n_local = len(glob)
+        free = np.ones((n_local, 3), dtype=bool)
+        free.reshape(-1)[np.asarray(self.fixed_dofs, dtype=np.int64)] = False
+        rows_node = free.all(axis=1)                    # the nodes with mesh rows (no component fixed)
+        width = np.where(rows_node, 1, free.sum(axis=1))    # reduced columns per node
+        width_owned = width[:owned]
+        first = self.comm.exscan(int(width_owned.sum())) or 0
+        column = np.zeros(n_local)
+        column[:owned] = first + np.cumsum(width_owned) - width_owned
+        # J's owned rows as (node, component) × (local node, component) entries
+        indptr, indices, values = J.getValuesCSR()
+        row_of = np.repeat(np.arange(len(indptr) - 1), np.diff(indptr))
+        order = np.argsort(glob)
+        col_node = order[np.searchsorted(glob, indices // 3, sorter=order)]
+        keep = values != 0.0
+        rn, rc = row_of[keep] // 3, row_of[keep] % 3
+        cn, cc, val = col_node[keep], indices[keep] % 3, values[keep]
+        normal = self.N.x.array.reshape(-1, 3)
+        diagonal = np.zeros((owned, 3, 3))
+        own = cn == rn
+        np.add.at(diagonal, (rn[own], rc[own], cc[own]), val[own])
+        tilde = diagonal + normal[:owned, :, None] * normal[:owned, None, :]
+        tilde[~rows_node[:owned]] = np.eye(3)           # no mesh rows there: not used
+        tilde_inv = np.linalg.inv(tilde)
+        direction = np.zeros((n_local, 3))
+        direction[:owned] = np.einsum("nij,nj->ni", tilde_inv, normal[:owned])
+        direction[:owned][~rows_node[:owned]] = 0.0
+        shared = self._kernel_scratch()
+        direction, column = shared(direction), shared(column[:, None] * np.array([1.0, 0.0, 0.0]))[:, 0]
+        column = np.rint(column).astype(PETSc.IntType)
+        # the off-diagonal blocks E_ij of the rows of nodes with mesh rows
+        off = ~own & rows_node[rn]
+        pairs, inverse = np.unique(np.stack([rn[off], cn[off]], axis=1), axis=0, return_inverse=True)
+        blocks = np.zeros((len(pairs), 3, 3))
+        np.add.at(blocks, (inverse.reshape(-1), rc[off], cc[off]), val[off])
+        Z = PETSc.Mat().createAIJ(((3 * owned, None), (int(width_owned.sum()), None)), nnz=(12, 12), comm=self.comm)
+        Z.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, False)
+        Z.setUp()
+        comp = np.arange(3, dtype=PETSc.IntType)
+        for i in range(owned):
+            rows = 3 * glob[i] + comp
+            if rows_node[i]:
+                Z.setValues(rows, [column[i]], direction[i], addv=PETSc.InsertMode.ADD_VALUES)
+            else:
+                for k, dof in enumerate(np.flatnonzero(free[i])):
+                    Z.setValues([rows[dof]], [column[i] + k], [1.0], addv=PETSc.InsertMode.ADD_VALUES)
+        for (i, j), E in zip(pairs, blocks):
+            rows = 3 * glob[i] + comp
+            correction = -tilde_inv[i] @ E
+            if rows_node[j]:
+                Z.setValues(rows, [column[j]], correction @ direction[j], addv=PETSc.InsertMode.ADD_VALUES)
+            else:
+                for k, dof in enumerate(np.flatnonzero(free[j])):
+                    Z.setValues(rows, [column[j] + k], correction[:, dof], addv=PETSc.InsertMode.ADD_VALUES)
+        Z.assemble()
+        self._check_kernel(Z)
+        return Z
+
+    def _kernel_scratch(self):
+        """f(values): a (local nodes × 3) array with its ghost rows taken from their owners (collective)."""
+        if getattr(self, "_scratch", None) is None:
+            self._scratch = fem.Function(self.V_u)
+
+        def shared(values):
+            self._scratch.x.array[:] = np.ascontiguousarray(values).reshape(-1)
+            self._scratch.x.scatter_forward()
+            return self._scratch.x.array.reshape(-1, 3).copy()
+        return shared
+
+    def _check_kernel(self, Z):
+        """RuntimeError unless ‖CZ‖_max ≤ 1e-9 ‖C‖_max ‖Z‖_max (collective)."""
+        C = self.mesh_rule_rows()
+        CZ = C.matMult(Z)
+        residual, scale = CZ.norm(PETSc.NormType.INFINITY), C.norm(PETSc.NormType.INFINITY)
+        size = Z.norm(PETSc.NormType.INFINITY)
+        CZ.destroy()
+        C.destroy()
+        if not residual <= 1e-9 * scale * size:
+            raise RuntimeError(f"the nodal kernel basis is not in ker C: |CZ| = {residual:.3e} against "
+                               f"|C||Z| = {scale * size:.3e} (the mesh rows couple more nodes than it assumes)")
+
+    def _mesh_rule_jacobian(self):
+        """J = ∂(mesh equation + mid-edge and ring rules)/∂u at the current state (Dirichlet rows and columns
+        zero): the model's own Mat, refilled at each call (collective)."""
         if self._mesh_jacobian is None:
             # the mesh form's pattern (it holds the rules' and the slaving's entries: a vertex's row and
             # its edges' mid-edge rows share the vertex's cells), filled once: a preallocated but never
@@ -1031,10 +1182,7 @@ class AleShellModel(ShellModel):
         J.assemble()
         for rule in self.mesh_rules:
             rule.add_jacobian(J)
-        T = self._tangent_rows()
-        C = T.matMult(J)
-        T.destroy()
-        return C
+        return J
 
     def _tangent_rows(self):
         """The (2 free owned nodes) × (unknowns) matrix of rows T₁ᵀ, T₂ᵀ per free owned node."""

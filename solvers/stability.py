@@ -46,7 +46,7 @@ from solvers.split_forms import SplitBilinearForm
 
 log = logging.getLogger(__name__)
 
-__all__ = ["Inertia", "InertiaCheck", "LowestMode", "ReducedInertia", "append_row"]
+__all__ = ["Inertia", "InertiaCheck", "LowestMode", "ReducedInertia", "append_row", "row_matrix"]
 
 
 @dataclass(frozen=True)
@@ -291,15 +291,30 @@ class ReducedInertia(InertiaCheck):
     No penalty weight enters: the count is that of ZᵀHZ exactly, one LDLᵀ of K.
 
     ``constraint()`` returns the assembled C at the current state (PETSc Mat: its rows the
-    constraints, its columns the unknowns' layout, zero on Dirichlet columns). The unknowns' Vecs
-    (border, mass, start, returned modes) stay in H's layout; K is the nest [[H, Cᵀ], [C, 0]]
-    converted to AIJ, whose local rows are each process's H rows, then its C rows.
+    constraints, its columns the unknowns' layout, zero on Dirichlet columns), or None for no rows.
+    The unknowns' Vecs (border, mass, start, returned modes) stay in H's layout; K is the nest
+    [[H, Cᵀ], [C, 0]] converted to AIJ, whose local rows are each process's H rows, then its C rows.
+
+    ``basis()``, if given, returns a basis Z (PETSc Mat, unknowns × reduced) of the kernel of some
+    rows B that are then left out of C: the same count is that of
+
+        K_Z = [ ZᵀHZ   (CZ)ᵀ ]     In(K_Z) = In(K) − (b, b, 0),  b the rows of B,
+              [ CZ     0     ]
+
+    (the first identity applied to both), with the remaining m rows counted as above. Where B's
+    kernel has a local basis (a rule per node) K_Z is a fraction of K's size and needs no pivoting
+    across constraint rows. The pencil of :meth:`lowest_mode` and :meth:`eigenpairs` is
+    (ZᵀHZ, ZᵀMZ) on ker CZ, the same eigenpairs x = Zy as K's; their vectors come back as Zy.
     """
 
-    def __init__(self, hessian_form, bcs, constraint, comm, prefix: str = "stability_"):
+    def __init__(self, hessian_form, bcs, constraint, comm, prefix: str = "stability_", basis=None):
         super().__init__(hessian_form, bcs, 0, comm, prefix)
         self.constraint = constraint
+        self.basis = basis
         self._saddle = None
+        self._owned = []                        # the Mats this object made for the last count
+        self._Z = None
+        self._reduced = None
         self._constraint_local = 0
 
     @property
@@ -308,13 +323,26 @@ class ReducedInertia(InertiaCheck):
 
     def count(self, border=None) -> Inertia:
         H = self.assemble()
-        C = self.constraint()
-        if self._saddle is not None:
-            self._saddle.destroy()
-        self._saddle = _saddle_matrix(H, C)
-        self._constraint_local = C.getLocalSize()[0]
-        rows = C.getSize()[0]
-        C.destroy()
+        self._release()
+        reduced = H
+        if self.basis is not None:
+            self._Z = self.basis()
+            reduced = H.PtAP(self._Z)           # ZᵀHZ
+            self._owned += [self._Z, reduced]
+        C = self.constraint() if self.constraint is not None else None
+        if C is not None and self._Z is not None:
+            CZ = C.matMult(self._Z)
+            C.destroy()
+            C = CZ
+        self._reduced = reduced
+        if C is None:
+            self._saddle, self._constraint_local, rows = reduced, 0, 0
+        else:
+            self._saddle = _saddle_matrix(reduced, C)
+            self._owned.append(self._saddle)
+            self._constraint_local = C.getLocalSize()[0]
+            rows = C.getSize()[0]
+            C.destroy()
         padded = None if border is None else self._pad(border)
         try:
             return self._factor_count(self._saddle, padded, rows)
@@ -322,30 +350,54 @@ class ReducedInertia(InertiaCheck):
             if padded is not None:
                 padded.destroy()
 
+    def _release(self):
+        for mat in self._owned:
+            mat.destroy()
+        self._owned, self._Z, self._saddle = [], None, None
+
     def _pad(self, vec):
-        """A Vec of H's layout extended by zeros on the constraint rows (K's layout)."""
+        """A Vec of H's layout reduced by Zᵀ (with a basis) and extended by zeros on the constraint rows
+        (the operator's layout; a new Vec)."""
+        if self._Z is not None:
+            reduced = self._Z.createVecRight()
+            self._Z.multTranspose(vec, reduced)
+        else:
+            reduced = vec
         out = self._saddle.createVecRight()
         out.set(0.0)
-        n = vec.getLocalSize()
-        out.array[:n] = vec.array_r
+        n = reduced.getLocalSize()
+        out.array[:n] = reduced.array_r
+        if reduced is not vec:
+            reduced.destroy()
         return out
 
     def _restrict(self, vec):
-        """The H part of a Vec of K's layout (a new Vec)."""
-        out = self.matrix.createVecRight()
-        out.array[:] = vec.array_r[: out.getLocalSize()]
+        """The H-layout Vec of one of the operator's layout: its first part, times Z with a basis (a new Vec)."""
+        reduced = self._reduced.createVecRight()
+        reduced.array[:] = vec.array_r[: reduced.getLocalSize()]
+        if self._Z is None:
+            return reduced
+        out = self._Z.createVecLeft()
+        self._Z.mult(reduced, out)
+        reduced.destroy()
         return out
 
     def _pad_matrix(self, mass):
-        """[[mass, 0], [0, 0]] in K's layout."""
+        """[[ZᵀMZ, 0], [0, 0]] in the operator's layout (Z = I without a basis; a new Mat)."""
+        reduced = mass.PtAP(self._Z) if self._Z is not None else mass
+        if self._saddle is self._reduced:       # no constraint rows left: the operator is ZᵀHZ (or H)
+            return reduced if reduced is not mass else mass.copy()
         zero = _zero_diagonal(self._constraint_local, mass.getComm())
-        padded = PETSc.Mat().createNest([[mass, None], [None, zero]], comm=mass.getComm())
+        padded = PETSc.Mat().createNest([[reduced, None], [None, zero]], comm=mass.getComm())
         padded.convert("aij")                   # in place (petsc4py's convert without ``out``)
         zero.destroy()
+        if reduced is not mass:
+            reduced.destroy()
         return padded
 
     def lowest_mode(self, mass, border=None, start=None, max_it: int = 60, rtol: float = 1e-6) -> LowestMode:
-        """:meth:`InertiaCheck.lowest_mode` on K (the constrained pencil on ker C); the mode in H's layout."""
+        """:meth:`InertiaCheck.lowest_mode` on the operator (the constrained pencil on ker C); the mode in
+        H's layout."""
         padded = self._pad_matrix(mass)
         vectors = [None if v is None else self._pad(v) for v in (border, start)]
         try:
@@ -360,7 +412,7 @@ class ReducedInertia(InertiaCheck):
         return LowestMode(mode.value, vector, mode.residual, mode.iterations)
 
     def eigenpairs(self, mass, count: int, target: float = 0.0) -> list:
-        """:meth:`InertiaCheck.eigenpairs` on K; the vectors in H's layout."""
+        """:meth:`InertiaCheck.eigenpairs` on the operator; the vectors in H's layout."""
         padded = self._pad_matrix(mass)
         try:
             pairs = super().eigenpairs(padded, count, target)
@@ -374,8 +426,7 @@ class ReducedInertia(InertiaCheck):
 
     def destroy(self):
         super().destroy()
-        if self._saddle is not None:
-            self._saddle.destroy()
+        self._release()
 
 
 def _zero_diagonal(local_rows: int, comm):
@@ -400,11 +451,10 @@ def _saddle_matrix(H, C):
     return K
 
 
-def append_row(C, g):
-    """The AIJ matrix [[C], [gᵀ]]: C with one more row, g's entries (a Vec of C's column layout), owned by
-    process 0 (a new Mat; collective)."""
-    comm = C.getComm()
-    local_cols, global_cols = C.getSizes()[1]
+def row_matrix(g):
+    """The one-row AIJ matrix gᵀ (g a Vec; the row owned by process 0; a new Mat; collective)."""
+    comm = g.getComm()
+    local_cols, global_cols = g.getLocalSize(), g.getSize()
     rows = 1 if comm.rank == 0 else 0
     G = PETSc.Mat().create(comm)
     G.setSizes(((rows, 1), (local_cols, global_cols)))
@@ -417,7 +467,14 @@ def append_row(C, g):
     nonzero = np.flatnonzero(values)
     G.setValues([0], (start + nonzero).astype(PETSc.IntType), values[nonzero])
     G.assemble()
-    stacked = PETSc.Mat().createNest([[C], [G]], comm=comm)
+    return G
+
+
+def append_row(C, g):
+    """The AIJ matrix [[C], [gᵀ]]: C with one more row, g's entries (a Vec of C's column layout), owned by
+    process 0 (a new Mat; collective)."""
+    G = row_matrix(g)
+    stacked = PETSc.Mat().createNest([[C], [G]], comm=C.getComm())
     stacked.convert("aij")                      # in place (petsc4py's convert without ``out``)
     G.destroy()
     return stacked

@@ -170,6 +170,7 @@ def build_model(cfg, comm=None):
                                     midedge_stiffness=cfg.fem.midedge_stiffness,
                                     ring_stiffness=cfg.fem.ring_stiffness,
                                     stability_tangent=cfg.fem.ale_stability,
+                                    stability_basis=cfg.fem.ale_stability_basis,
                                     slaved_midedges=cfg.fem.slaved_midedges, mesh_equation=cfg.fem.mesh_equation,
                                     mesh_length=g.radius, tension=g.tension, pole_blend=cfg.fem.pole_blend,
                                     ring_blend=cfg.fem.ring_blend)

@@ -203,3 +203,60 @@ def test_ci_stable_path_goes_on_along_the_soft_branch_with_the_step_rows_and_flo
             assert float(r["mode2_amplitude"]) > 0.04
             ratio = float(r["line_load_pN_per_nm"]) / float(r["axisym_line_load_pN_per_nm"])
             assert ratio < bounds[min(at for at in bounds if at >= radius - 0.01)]     # the nearest bound above
+
+
+def test_nodal_kernel_basis_gives_the_saddle_points_count_and_eigenvalue():
+    """The reduced stability tangent two ways (solvers/ale3d.py ``mesh_rule_kernel``; solvers/stability.py
+    ``ReducedInertia`` with a basis): the saddle point [[H, Cᵀ], [C, 0]] with the mesh rows C (two per free
+    node) and the area row, against ZᵀHZ with Z the nodal basis of ker C (one column per node) bordered by
+    the area row. Sylvester/Haynsworth: the same negative count beyond the constraints, the same zero count,
+    the same constrained pencil, so the same θ nearest zero and mode. On the CI tube at collar radii 19.25
+    (stable, n = 1 softest) and 19.0 nm (past the n = 2 bifurcation at 19.067: two negative beyond),
+    under radius and pressure control. Measured: θ equal to 7 digits (8.699293e-3 pN/nm³ at 19.25 nm);
+    the nodal check 0.71× and 0.60× one Newton iteration at 24k and 44k dofs, the saddle 1.72× and
+    2.68× (benchmarks/stability.md)."""
+    import numpy as np
+    from petsc4py import PETSc
+
+    from constrict.config import load_config
+    from solvers.continuation import StepRules, natural_parameter
+    from studies import neck3d
+
+    model = neck3d.build_model(load_config("neck3d_buckling_ci"))
+    assert model.stability_reduction == "nodal"
+    assert model.solve_at(0.0).converged
+    model.accept()
+    model.set_control("radius")
+    Z = model.mesh_rule_kernel()
+    C = model.mesh_rule_rows()
+    fixed = len(np.unique(model.fixed_dofs))           # one process: the Dirichlet dofs, whose columns C lacks
+    # dim ker C on the free dofs, C of full row rank
+    assert Z.getSize() == (C.getSize()[1], C.getSize()[1] - fixed - C.getSize()[0])
+    CZ = C.matMult(Z)
+    assert CZ.norm(PETSc.NormType.INFINITY) < 1e-12 * C.norm(PETSc.NormType.INFINITY) * Z.norm(PETSc.NormType.INFINITY)
+    for mat in (Z, C, CZ):
+        mat.destroy()
+    start = model.ring_radius()
+    verdicts = {}
+    for target in (19.25, 19.0):
+        for _ in natural_parameter(model, start, target, StepRules(0.25, 1e-3, 0.25)):
+            pass
+        start = target
+        for control in ("radius", "pressure"):
+            model.set_control(control)
+            for basis in ("saddle", "nodal"):
+                model.set_stability_basis(basis)
+                inertia = model.stability()
+                mode, shape = model.lowest_mode(max_it=60)
+                verdicts[target, control, basis] = (inertia, mode.value, shape["mode_number"])
+        model.set_control("radius")
+    for (target, control, basis), (inertia, theta, n) in verdicts.items():
+        print(f"{target} nm {control} {basis}: {inertia.negative} negative ({inertia.expected} constraints), "
+              f"{inertia.zero} zero, θ {theta:.7e}, n = {n}")
+        if basis == "nodal":
+            saddle, saddle_theta, saddle_n = verdicts[target, control, "saddle"]
+            assert (inertia.excess, inertia.zero) == (saddle.excess, saddle.zero)
+            assert inertia.expected == (2 if control == "radius" else 1)       # area row (+ radius border)
+            assert theta == pytest.approx(saddle_theta, rel=1e-6) and n == saddle_n
+    assert verdicts[19.25, "radius", "nodal"][0].stable
+    assert verdicts[19.0, "pressure", "nodal"][0].excess == 2

@@ -18,6 +18,17 @@ from constrict import compat
 
 @pytest.fixture(scope="module")
 def shifted_laplacian():
+    return laplacian_problem("right")
+
+
+@pytest.fixture(scope="module")
+def mirrored_laplacian():
+    """The problem on the crossed-diagonal mesh, symmetric under x → 1 − x."""
+    return laplacian_problem("crossed")
+
+
+def laplacian_problem(diagonal: str):
+    """(form H, bcs, shift s, constraint() → C the mean row, comm, V) on the unit square, 12 × 12 cells."""
     import dolfinx.fem as fem
     import dolfinx.fem.petsc as fem_petsc
     import dolfinx.mesh as dmesh
@@ -25,7 +36,7 @@ def shifted_laplacian():
     from mpi4py import MPI
     from petsc4py import PETSc
 
-    mesh = dmesh.create_unit_square(MPI.COMM_WORLD, 12, 12)
+    mesh = dmesh.create_unit_square(MPI.COMM_WORLD, 12, 12, diagonal=getattr(dmesh.DiagonalType, diagonal))
     V = compat.lagrange_space(mesh, 2)
     u, v = ufl.TrialFunction(V), ufl.TestFunction(V)
     shift = fem.Constant(mesh, PETSc.ScalarType(0.0))
@@ -161,3 +172,70 @@ def test_append_row_adds_a_constraint(shifted_laplacian):
         assert inertia.excess == 1
     finally:
         saddle.destroy()
+
+
+def test_a_kernel_basis_counts_and_finds_the_modes_it_spans(mirrored_laplacian):
+    """ReducedInertia with a basis Z of ker B, B the rows u(x, y) − u(1 − x, y) = 0 (Z: one column
+    e_i + e_mirror(i) per mirror pair of dofs): the count and the modes of ZᵀHZ are those of H on the
+    x-symmetric functions, sin(mπx) sin(nπy) with m odd. At s = 1.2·5π² the free count is 3 ((1, 1), (1, 2),
+    (2, 1)); on Z's span 2 ((2, 1) is odd in x); with the mean row C besides, 1 beyond C's row ((1, 1) has a
+    mean and mixes upwards; (1, 2) is mean-free). At s = 0 the lowest mode on Z's span and ker C is the
+    (1, 2) mode's 5π², returned in H's layout: mirror-symmetric and mean-free; without C the (1, 1)
+    mode's 2π². One process (Z's columns
+    from the dof coordinates)."""
+    import dolfinx.fem.petsc as fem_petsc
+    import ufl
+    from petsc4py import PETSc
+
+    from solvers.stability import ReducedInertia
+
+    form, bcs, shift, constraint, comm, V = mirrored_laplacian
+    if comm.size > 1:
+        pytest.skip("the mirror basis is built on one process")
+    x = V.tabulate_dof_coordinates()[:, :2]
+    order = {(round(a, 9), round(b, 9)): i for i, (a, b) in enumerate(x)}
+    mirror = np.array([order[(round(1.0 - a, 9), round(b, 9))] for a, b in x])
+    assert np.array_equal(mirror[mirror], np.arange(len(x)))
+    columns = [i for i in range(len(x)) if i <= mirror[i]]
+
+    def basis():
+        Z = PETSc.Mat().createAIJ((len(x), len(columns)), nnz=2, comm=comm)
+        Z.setUp()
+        for k, i in enumerate(columns):
+            Z.setValue(i, k, 1.0)
+            Z.setValue(mirror[i], k, 1.0)
+        Z.assemble()
+        return Z
+
+    shift.value = 1.2 * 5 * math.pi ** 2
+    symmetric = ReducedInertia(form, bcs, None, comm, prefix="test_basis_", basis=basis)
+    both = ReducedInertia(form, bcs, constraint, comm, prefix="test_basis_mean_", basis=basis)
+    u, v = ufl.TrialFunction(V), ufl.TestFunction(V)
+    mass = fem_petsc.assemble_matrix(compat.form(u * v * ufl.dx), bcs, diagonal=0.0)
+    mass.assemble()
+    start = mass.createVecRight()
+    start.setArray(np.random.default_rng(3).uniform(-1.0, 1.0, start.getSize()))
+    try:
+        inertia = symmetric.count()
+        assert (inertia.expected, inertia.excess, inertia.zero) == (0, 2, 0)
+        inertia = both.count()
+        assert (inertia.expected, inertia.excess, inertia.zero) == (1, 1, 0)
+        shift.value = 0.0
+        both.count()
+        mode = both.lowest_mode(mass, start=start, rtol=1e-8)
+        assert mode.value == pytest.approx(5 * math.pi ** 2, rel=1e-3)
+        y = mode.vector.array_r
+        assert y.size == len(x)
+        assert np.max(np.abs(y - y[mirror])) < 1e-12 * np.max(np.abs(y))
+        C = constraint()
+        row = C.createVecLeft()
+        C.mult(mode.vector, row)
+        assert abs(row.norm()) < 1e-8 * mode.vector.norm()
+        C.destroy()
+        symmetric.count()
+        assert symmetric.lowest_mode(mass, start=start, rtol=1e-8).value == pytest.approx(2 * math.pi ** 2, rel=1e-3)
+    finally:
+        symmetric.destroy()
+        both.destroy()
+        mass.destroy()
+        start.destroy()
