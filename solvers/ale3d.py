@@ -134,7 +134,11 @@ of the Newton Jacobian (the harmonic equation, the mid-edge and ring rules; two 
 in its tangent plane). "reduced" counts the negative pivots of the saddle point
 [[Hess Π, Cᵀ], [C, 0]] (Hess Π symmetric: a conservative load), which exceed C's rows by the
 number of energy-lowering shape changes (:class:`solvers.stability.ReducedInertia`): no parameter
-enters. The older "penalty" tangent, Hess Π + k_t ∫|δu − (δu·n)n|² dA, lifts every tangential
+enters. With the "normal" mesh equation ker C has a nodal basis Z (:meth:`AleShellModel.mesh_rule_kernel`:
+a vertex moves along N̂, a mid-edge node along N̂ and with its chord), and the same count is that of ZᵀHZ,
+a third of the unknowns with no constraint rows (``stability_basis`` "nodal", the default where it
+applies): measured on the short tube (benchmarks/stability.md) the same θ to 5–7 digits and the same
+counts, at 0.6–0.7 of one Newton iteration against 1.7–2.7 for the saddle point. The older "penalty" tangent, Hess Π + k_t ∫|δu − (δu·n)n|² dA, lifts every tangential
 motion, the part a shape change needs as well, so its verdict and θ depend on k_t. Measured at a
 collar radius of 11.2 nm (quick mesh; benchmarks/ale3d.md): "penalty" counts 109 tangential
 negatives at k_t = 100 pN/nm³ and none at 10⁴, with lowest θ 1.73e-3 and 2.33e-3 pN/nm³; "reduced"
