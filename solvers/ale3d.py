@@ -138,8 +138,8 @@ enters. With the "normal" mesh equation ker C has a nodal basis Z (:meth:`AleShe
 a vertex moves along N̂, a mid-edge node along N̂ and with its chord), and the same count is that of ZᵀHZ,
 a third of the unknowns with no constraint rows (``stability_basis`` "nodal", the default where it
 applies): measured on the short tube (benchmarks/stability.md) the same θ to 5–7 digits and the same
-counts, at 0.6–0.7 of one Newton iteration against 1.7–2.7 for the saddle point. The older "penalty" tangent, Hess Π + k_t ∫|δu − (δu·n)n|² dA, lifts every tangential
-motion, the part a shape change needs as well, so its verdict and θ depend on k_t. Measured at a
+counts, at 0.6–0.8 of one Newton iteration against 1.8–4.4 for the saddle point (24k–53k dofs). The
+older "penalty" tangent, Hess Π + k_t ∫|δu − (δu·n)n|² dA, lifts every tangential motion, the part a shape change needs as well, so its verdict and θ depend on k_t. Measured at a
 collar radius of 11.2 nm (quick mesh; benchmarks/ale3d.md): "penalty" counts 109 tangential
 negatives at k_t = 100 pN/nm³ and none at 10⁴, with lowest θ 1.73e-3 and 2.33e-3 pN/nm³; "reduced"
 counts none, θ 1.67e-3 pN/nm³ (the n = 1 pair in both). Stable
@@ -971,7 +971,8 @@ class AleShellModel(ShellModel):
         ``stability_tangent`` "reduced": Hess Π on the motions the mesh rules allow, the saddle point
         of :class:`solvers.stability.ReducedInertia` with C the mesh rows of the Newton Jacobian
         (:meth:`mesh_rule_rows`): stable when the negative pivots equal C's rows (+1 under radius
-        control). "penalty": Hess Π + k_t ∫|P_t δu|² dA, stable with no negative pivot (+1).
+        control); or, :attr:`stability_reduction` "nodal", ZᵀHZ on the nodal basis of ker C
+        (:meth:`mesh_rule_kernel`), stable when they equal the rows left (the area's, +1). "penalty": Hess Π + k_t ∫|P_t δu|² dA, stable with no negative pivot (+1).
         """
         from solvers.stability import InertiaCheck, ReducedInertia
 
@@ -1003,6 +1004,16 @@ class AleShellModel(ShellModel):
         bordered by the area row under ``tension = "area"``), where ``stability_basis`` is "nodal" and
         :attr:`nodal_kernel_applies`; else "saddle" (the saddle point with C's rows)."""
         return "nodal" if self._stability_basis == "nodal" and self.nodal_kernel_applies else "saddle"
+
+    @property
+    def stability_test(self) -> str:
+        """What :meth:`stability` counts, in words (the run's summary.json)."""
+        if self._stability_tangent == "penalty":
+            return "LDLT inertia of Hess Pi + tangential penalty (k_t = %g pN/nm^3)" % float(
+                self.tangential_stiffness.value)
+        if self.stability_reduction == "nodal":
+            return "LDLT inertia of Z^T Hess Pi Z, Z the nodal basis of the mesh rules' kernel"
+        return "LDLT inertia of the saddle point [Hess Pi, C^T; C, 0], C the mesh rules' rows"
 
     def _area_row(self):
         """The area gradient gᵀ as a one-row Mat (the fixed-area tube's constraint row; collective)."""
@@ -1085,9 +1096,7 @@ class AleShellModel(ShellModel):
         follow their chords. The result is checked: ‖CZ‖ must vanish to rounding, else RuntimeError."""
         if not self.nodal_kernel_applies:
             raise RuntimeError("the nodal kernel basis needs the 'normal' mesh equation with unslaved mid-edge nodes")
-        J = self._mesh_rule_jacobian()
-        rule = self.midedge_rule
-        owned, glob = rule.owned, rule.global_index
+        owned, glob = self.midedge_rule.owned, self.midedge_rule.global_index
         n_local = len(glob)
         free = np.ones((n_local, 3), dtype=bool)
         free.reshape(-1)[np.asarray(self.fixed_dofs, dtype=np.int64)] = False
@@ -1097,18 +1106,8 @@ class AleShellModel(ShellModel):
         first = self.comm.exscan(int(width_owned.sum())) or 0
         column = np.zeros(n_local)
         column[:owned] = first + np.cumsum(width_owned) - width_owned
-        # J's owned rows as (node, component) × (local node, component) entries
-        indptr, indices, values = J.getValuesCSR()
-        row_of = np.repeat(np.arange(len(indptr) - 1), np.diff(indptr))
-        order = np.argsort(glob)
-        col_node = order[np.searchsorted(glob, indices // 3, sorter=order)]
-        keep = values != 0.0
-        rn, rc = row_of[keep] // 3, row_of[keep] % 3
-        cn, cc, val = col_node[keep], indices[keep] % 3, values[keep]
+        diagonal, pairs, blocks = self._mesh_rule_blocks(rows_node)
         normal = self.N.x.array.reshape(-1, 3)
-        diagonal = np.zeros((owned, 3, 3))
-        own = cn == rn
-        np.add.at(diagonal, (rn[own], rc[own], cc[own]), val[own])
         tilde = diagonal + normal[:owned, :, None] * normal[:owned, None, :]
         tilde[~rows_node[:owned]] = np.eye(3)           # no mesh rows there: not used
         tilde_inv = np.linalg.inv(tilde)
@@ -1118,11 +1117,6 @@ class AleShellModel(ShellModel):
         shared = self._kernel_scratch()
         direction, column = shared(direction), shared(column[:, None] * np.array([1.0, 0.0, 0.0]))[:, 0]
         column = np.rint(column).astype(PETSc.IntType)
-        # the off-diagonal blocks E_ij of the rows of nodes with mesh rows
-        off = ~own & rows_node[rn]
-        pairs, inverse = np.unique(np.stack([rn[off], cn[off]], axis=1), axis=0, return_inverse=True)
-        blocks = np.zeros((len(pairs), 3, 3))
-        np.add.at(blocks, (inverse.reshape(-1), rc[off], cc[off]), val[off])
         Z = PETSc.Mat().createAIJ(((3 * owned, None), (int(width_owned.sum()), None)), nnz=(12, 12), comm=self.comm)
         Z.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, False)
         Z.setUp()
@@ -1145,6 +1139,28 @@ class AleShellModel(ShellModel):
         Z.assemble()
         self._check_kernel(Z)
         return Z
+
+    def _mesh_rule_blocks(self, rows_node):
+        """The 3 × 3 blocks of J = :meth:`_mesh_rule_jacobian` on the owned nodes' rows: ``diagonal`` (owned
+        nodes × 3 × 3), and the nonzero off-diagonal blocks E_ij of the rows of the nodes with mesh rows
+        (``rows_node``, local nodes): ``pairs`` (local i, local j) and ``blocks`` (pairs × 3 × 3). Collective."""
+        J = self._mesh_rule_jacobian()
+        owned, glob = self.midedge_rule.owned, self.midedge_rule.global_index
+        indptr, indices, values = J.getValuesCSR()      # the owned rows, global columns
+        row_of = np.repeat(np.arange(len(indptr) - 1), np.diff(indptr))
+        order = np.argsort(glob)
+        col_node = order[np.searchsorted(glob, indices // 3, sorter=order)]
+        keep = values != 0.0
+        rn, rc = row_of[keep] // 3, row_of[keep] % 3
+        cn, cc, val = col_node[keep], indices[keep] % 3, values[keep]
+        diagonal = np.zeros((owned, 3, 3))
+        own = cn == rn
+        np.add.at(diagonal, (rn[own], rc[own], cc[own]), val[own])
+        off = ~own & rows_node[rn]
+        pairs, inverse = np.unique(np.stack([rn[off], cn[off]], axis=1), axis=0, return_inverse=True)
+        blocks = np.zeros((len(pairs), 3, 3))
+        np.add.at(blocks, (inverse.reshape(-1), rc[off], cc[off]), val[off])
+        return diagonal, pairs, blocks
 
     def _kernel_scratch(self):
         """f(values): a (local nodes × 3) array with its ghost rows taken from their owners (collective)."""

@@ -741,6 +741,11 @@ class ShellModel:
         finally:
             self.X_shear.x.array[:] = saved
 
+    @property
+    def stability_test(self) -> str:
+        """What :meth:`stability` counts, in words (the run's summary.json)."""
+        return "LDLT inertia of the (u, lambda) tangent, shear weight s = %g" % float(self.stability_shear_scale.value)
+
     def lowest_mode(self, **kwargs):
         """The eigenpair of the tangent nearest zero on the constraints, at the factors of the last
         :meth:`stability` (:meth:`solvers.stability.InertiaCheck.lowest_mode`), with the mode's

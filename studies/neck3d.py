@@ -390,6 +390,7 @@ def run(cfg, run) -> dict:
                "max_mode_amplitude": max(max(r[f"mode{n}_amplitude"] for n in range(1, 7)) for r in rows),
                "axisym_points": len(axisym_rows), "axisym_stop": axisym_stop,
                "stability_checked": bool(k.stability),
+               "stability_test": model.stability_test if k.stability else None,
                "first_unstable_collar_radius_nm": next((r["collar_radius_nm"] for r in rows if not r.get("stable", 1)),
                                                        None),
                "remeshes": main["remeshes"], "failed_remeshes": main["failed_remeshes"], "follow": k.follow,

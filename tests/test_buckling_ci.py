@@ -43,6 +43,7 @@ def ci_run(run_constrict, tmp_path_factory):
 def test_ci_study_finds_the_n2_bifurcation_of_the_round_neck(ci_run):
     _, summary, _ = ci_run
     assert summary["stopped"] == "" and summary["follow"] == "round" and summary["stability_checked"]
+    assert "nodal basis" in summary["stability_test"]       # the "normal" mesh equation's ZᵀHZ
     (critical,) = summary["critical_points"]
     assert critical["estimate"] == "secant of θ" and critical["failed_solves"] == 0
     low, high = critical["bracket"]
