@@ -530,9 +530,7 @@ class AleShellModel(ShellModel):
         self._mesh_length = float(mesh_length)
         self._stability_tangent = None
         self.set_stability_tangent(stability_tangent)
-        if stability_basis not in STABILITY_BASES:
-            raise ValueError(f"stability_basis must be one of {STABILITY_BASES}, got {stability_basis!r}")
-        self._stability_basis = stability_basis
+        self.set_stability_basis(stability_basis)
         self._mesh_jacobian = None
         self._mesh_stiffness = float(mesh_stiffness)
         self._midedge_stiffness = float(midedge_stiffness)
@@ -1032,21 +1030,22 @@ class AleShellModel(ShellModel):
 
     def set_stability_tangent(self, kind: str):
         """Choose the tangent of :meth:`stability`: "reduced" or "penalty" (its next call rebuilds it)."""
-        if kind not in STABILITY_TANGENTS:
-            raise ValueError(f"stability_tangent must be one of {STABILITY_TANGENTS}, got {kind!r}")
-        if kind != self._stability_tangent and getattr(self, "_inertia", None) is not None:
-            self._inertia.destroy()
-            self._inertia = None
-        self._stability_tangent = kind
+        self._stability_tangent = self._stability_choice("stability_tangent", kind, STABILITY_TANGENTS,
+                                                         self._stability_tangent)
 
     def set_stability_basis(self, kind: str):
         """Choose how the "reduced" tangent is restricted (:attr:`stability_reduction`): "nodal" or "saddle"."""
-        if kind not in STABILITY_BASES:
-            raise ValueError(f"stability_basis must be one of {STABILITY_BASES}, got {kind!r}")
-        if kind != self._stability_basis and getattr(self, "_inertia", None) is not None:
+        self._stability_basis = self._stability_choice("stability_basis", kind, STABILITY_BASES,
+                                                       getattr(self, "_stability_basis", None))
+
+    def _stability_choice(self, name: str, kind: str, allowed: tuple, current):
+        """``kind`` checked against ``allowed`` (ValueError naming ``name``); a change drops the built check."""
+        if kind not in allowed:
+            raise ValueError(f"{name} must be one of {allowed}, got {kind!r}")
+        if kind != current and getattr(self, "_inertia", None) is not None:
             self._inertia.destroy()
             self._inertia = None
-        self._stability_basis = kind
+        return kind
 
     def constraint_rows(self):
         """The rows C of the reduced stability tangent: :meth:`mesh_rule_rows`, and with ``tension = "area"``
