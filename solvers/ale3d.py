@@ -138,11 +138,12 @@ enters. With the "normal" mesh equation ker C has a nodal basis Z (:meth:`AleShe
 a vertex moves along N̂, a mid-edge node along N̂ and with its chord), and the same count is that of ZᵀHZ,
 a third of the unknowns with no constraint rows (``stability_basis`` "nodal", the default where it
 applies): measured on the short tube (benchmarks/stability.md) the same θ to 5–7 digits and the same
-counts, at 0.6–0.8 of one Newton iteration against 1.8–4.4 for the saddle point (24k–53k dofs). The
-older "penalty" tangent, Hess Π + k_t ∫|δu − (δu·n)n|² dA, lifts every tangential motion, the part a shape change needs as well, so its verdict and θ depend on k_t. Measured at a
-collar radius of 11.2 nm (quick mesh; benchmarks/ale3d.md): "penalty" counts 109 tangential
-negatives at k_t = 100 pN/nm³ and none at 10⁴, with lowest θ 1.73e-3 and 2.33e-3 pN/nm³; "reduced"
-counts none, θ 1.67e-3 pN/nm³ (the n = 1 pair in both). Stable
+counts, at 0.6–0.8 of one Newton iteration against 1.8–4.4 for the saddle point (24k–53k dofs; 1.0
+on the whole tubule, whose nine-block Hessian's assembly is most of it). The older "penalty" tangent, Hess Π + k_t ∫|δu − (δu·n)n|² dA, lifts every tangential motion, the part
+a shape change needs as well, so its verdict and θ depend on k_t. Measured at a collar radius of
+11.2 nm (quick mesh; benchmarks/ale3d.md): "penalty" counts 109 tangential negatives at k_t = 100
+pN/nm³ and none at 10⁴, with lowest θ 1.73e-3 and 2.33e-3 pN/nm³; "reduced" counts none, θ 1.67e-3
+pN/nm³ (the n = 1 pair in both). Stable
 when the negative pivots equal C's rows ("reduced") or zero ("penalty"), plus one under radius
 control (the bordered constraint).
 """
@@ -843,11 +844,10 @@ class AleShellModel(ShellModel):
         transversal, and ℓ changes the load by 2e-4 over a factor of 4. ``n``: the nodal array of N̂ (local
         nodes × 3), changed in place. Collective."""
         if self._partial_nodes is None:
-            fixed = np.zeros(n.shape, dtype=bool)
-            fixed.reshape(-1)[np.asarray(self.fixed_dofs, dtype=np.int64)] = True
-            count = fixed.sum(axis=1)
+            free = self._free_components()
+            count = 3 - free.sum(axis=1)
             nodes = np.nonzero((count > 0) & (count < 3))[0]
-            self._partial_nodes, self._partial_free = nodes, ~fixed[nodes]
+            self._partial_nodes, self._partial_free = nodes, free[nodes]
             self._partial_count = self.comm.allreduce(len(nodes))
         free = n[self._partial_nodes] * self._partial_free
         free /= np.linalg.norm(free, axis=1)[:, None]
@@ -970,7 +970,8 @@ class AleShellModel(ShellModel):
         of :class:`solvers.stability.ReducedInertia` with C the mesh rows of the Newton Jacobian
         (:meth:`mesh_rule_rows`): stable when the negative pivots equal C's rows (+1 under radius
         control); or, :attr:`stability_reduction` "nodal", ZᵀHZ on the nodal basis of ker C
-        (:meth:`mesh_rule_kernel`), stable when they equal the rows left (the area's, +1). "penalty": Hess Π + k_t ∫|P_t δu|² dA, stable with no negative pivot (+1).
+        (:meth:`mesh_rule_kernel`), stable when they equal the rows left (the area's, +1). "penalty":
+        Hess Π + k_t ∫|P_t δu|² dA, stable with no negative pivot (+1).
         """
         from solvers.stability import InertiaCheck, ReducedInertia
 
@@ -1059,12 +1060,13 @@ class AleShellModel(ShellModel):
         C.destroy()
         return stacked
 
-    def mesh_rule_rows(self):
+    def mesh_rule_rows(self, jacobian=None):
         """C = Tᵀ ∂(mesh equation + mid-edge rule)/∂u at the current state: two rows per node that
         Dirichlet conditions leave free, T = (T₁, T₂) an orthonormal basis of the plane across N̂ at
         the node (the mesh rows of the Newton Jacobian, in the tangent plane where they act; Dirichlet
-        columns zero). A PETSc Mat, new at each call (collective)."""
-        J = self._mesh_rule_jacobian()
+        columns zero). A PETSc Mat, new at each call (collective). ``jacobian``: that derivative, if the
+        caller has just assembled it (:meth:`_mesh_rule_jacobian`)."""
+        J = self._mesh_rule_jacobian() if jacobian is None else jacobian
         T = self._tangent_rows()
         C = T.matMult(J)
         T.destroy()
@@ -1097,15 +1099,15 @@ class AleShellModel(ShellModel):
             raise RuntimeError("the nodal kernel basis needs the 'normal' mesh equation with unslaved mid-edge nodes")
         owned, glob = self.midedge_rule.owned, self.midedge_rule.global_index
         n_local = len(glob)
-        free = np.ones((n_local, 3), dtype=bool)
-        free.reshape(-1)[np.asarray(self.fixed_dofs, dtype=np.int64)] = False
+        free = self._free_components()
         rows_node = free.all(axis=1)                    # the nodes with mesh rows (no component fixed)
         width = np.where(rows_node, 1, free.sum(axis=1))    # reduced columns per node
         width_owned = width[:owned]
         first = self.comm.exscan(int(width_owned.sum())) or 0
         column = np.zeros(n_local)
         column[:owned] = first + np.cumsum(width_owned) - width_owned
-        diagonal, pairs, blocks = self._mesh_rule_blocks(rows_node)
+        J = self._mesh_rule_jacobian()
+        diagonal, pairs, blocks = self._mesh_rule_blocks(J, rows_node)
         normal = self.N.x.array.reshape(-1, 3)
         tilde = diagonal + normal[:owned, :, None] * normal[:owned, None, :]
         tilde[~rows_node[:owned]] = np.eye(3)           # no mesh rows there: not used
@@ -1114,7 +1116,7 @@ class AleShellModel(ShellModel):
         direction[:owned] = np.einsum("nij,nj->ni", tilde_inv, normal[:owned])
         direction[:owned][~rows_node[:owned]] = 0.0
         shared = self._kernel_scratch()
-        direction, column = shared(direction), shared(column[:, None] * np.array([1.0, 0.0, 0.0]))[:, 0]
+        direction, column = shared(direction), shared(np.repeat(column[:, None], 3, axis=1))[:, 0]
         column = np.rint(column).astype(PETSc.IntType)
         Z = PETSc.Mat().createAIJ(((3 * owned, None), (int(width_owned.sum()), None)), nnz=(12, 12), comm=self.comm)
         Z.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, False)
@@ -1136,14 +1138,20 @@ class AleShellModel(ShellModel):
                 for k, dof in enumerate(np.flatnonzero(free[j])):
                     Z.setValues(rows, [column[j] + k], correction[:, dof], addv=PETSc.InsertMode.ADD_VALUES)
         Z.assemble()
-        self._check_kernel(Z)
+        self._check_kernel(Z, J)
         return Z
 
-    def _mesh_rule_blocks(self, rows_node):
-        """The 3 × 3 blocks of J = :meth:`_mesh_rule_jacobian` on the owned nodes' rows: ``diagonal`` (owned
+    def _free_components(self) -> np.ndarray:
+        """(local nodes × 3) bool: the components that no Dirichlet condition fixes."""
+        n_local = self.V_u.dofmap.index_map.size_local + self.V_u.dofmap.index_map.num_ghosts
+        free = np.ones((n_local, 3), dtype=bool)
+        free.reshape(-1)[np.asarray(self.fixed_dofs, dtype=np.int64)] = False
+        return free
+
+    def _mesh_rule_blocks(self, J, rows_node):
+        """The 3 × 3 blocks of J (:meth:`_mesh_rule_jacobian`) on the owned nodes' rows: ``diagonal`` (owned
         nodes × 3 × 3), and the nonzero off-diagonal blocks E_ij of the rows of the nodes with mesh rows
-        (``rows_node``, local nodes): ``pairs`` (local i, local j) and ``blocks`` (pairs × 3 × 3). Collective."""
-        J = self._mesh_rule_jacobian()
+        (``rows_node``, local nodes): ``pairs`` (local i, local j) and ``blocks`` (pairs × 3 × 3)."""
         owned, glob = self.midedge_rule.owned, self.midedge_rule.global_index
         indptr, indices, values = J.getValuesCSR()      # the owned rows, global columns
         row_of = np.repeat(np.arange(len(indptr) - 1), np.diff(indptr))
@@ -1172,9 +1180,10 @@ class AleShellModel(ShellModel):
             return self._scratch.x.array.reshape(-1, 3).copy()
         return shared
 
-    def _check_kernel(self, Z):
-        """RuntimeError unless ‖CZ‖_max ≤ 1e-9 ‖C‖_max ‖Z‖_max (collective)."""
-        C = self.mesh_rule_rows()
+    def _check_kernel(self, Z, J):
+        """RuntimeError unless ‖CZ‖_max ≤ 1e-9 ‖C‖_max ‖Z‖_max, C = TᵀJ with J the mesh rows' Jacobian
+        just assembled (collective)."""
+        C = self.mesh_rule_rows(J)
         CZ = C.matMult(Z)
         residual, scale = CZ.norm(PETSc.NormType.INFINITY), C.norm(PETSc.NormType.INFINITY)
         size = Z.norm(PETSc.NormType.INFINITY)
