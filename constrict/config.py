@@ -781,6 +781,11 @@ class Neck3dFemSection:
                                  'of solvers/relaxation.py from the step\'s start instead, with this initial friction '
                                  '(solvers/ale3d.py, "Steps by a flow": on a soft buckled branch every step size '
                                  'failed from one state); 0: no flow, the step fails')
+    phase_condition: bool = param(False, type=bool,
+                                  doc='"ale": each solve of a state that is not round holds its turn about the axis '
+                                      '(solvers/phase.py: a buckled neck turns at almost no cost, and Newton\'s '
+                                      'update along that turn diverges), then solves again without the condition '
+                                      'from there; only that solve\'s convergence counts')
     remesh_transfer: str = param("field", type=str, choices=("field", "profile"),
                                  doc='"ale": how a remesh moves the surface: "field" (the discrete surface itself, '
                                      'any shape) or "profile" (its mean meridian revolved: exactly round)')

@@ -124,6 +124,15 @@ implicit Euler steps c M Δu + F = 0 under the step's constraints, the friction 
 settles, then a frictionless solve): J + cM damps the soft mode, and the step ends at an equilibrium of
 the model itself, as a Newton step does.
 
+The turn held. That softest mode is the buckled neck's turn about the axis (its normal part 0.994 of
+ẑ × x's; free on the exact tube, 1e-4 pN/nm³ on the 8-fold mesh), and a Newton update along it turns
+the neck along the turn's tangent, off the circle it turns on. ``fem.phase_condition`` holds the turn
+in :meth:`AleShellModel.equilibrate`'s solves (a phase condition, solvers/phase.py: one more border,
+its multiplier the holding torque) and then solves without it from the held solution
+(:meth:`AleShellModel._pinned_solve`), so the state is the model's own equilibrium; the homotopy of a
+remesh holds it throughout (:meth:`AleShellModel.turn_held`). Measured on the 4/1 mesh at 18.50 nm, the
+step to 18.25 nm that Newton alone cannot do: 4 + 7 iterations (31 s), against a flow of 55 (338 s).
+
 The collar ring's nodes follow a rule too (:class:`RingRule`: at the collar's height z_c): radius
 control holds their mean radius, and the band acts at the current height, so the ring must stay
 under the band, whatever the mesh equation does along the tube.
@@ -149,6 +158,9 @@ control (the bordered constraint).
 """
 from __future__ import annotations
 
+import contextlib
+import dataclasses
+import logging
 import math
 
 import numpy as np
@@ -158,7 +170,7 @@ import dolfinx.fem.petsc as fem_petsc
 from petsc4py import PETSc
 
 from constrict import compat
-from solvers.newton import Border, NewtonResult, NewtonSolver, assemble_scalar
+from solvers.newton import Border, BorderedNewton, NewtonResult, NewtonSolver, assemble_scalar
 from solvers.split_forms import SplitBilinearForm
 from solvers.shell3d import (PETSC_PREFIX, BandLoad, ShellModel, chart_measures, collar_measure, element_sizes,
                              shell_surface)
@@ -168,6 +180,8 @@ from weakforms import helfrich as hf
 __all__ = ["SpatialCollar", "MidEdgeRule", "RingRule", "AleShellModel", "SlavedMeshEquation", "STABILITY_TANGENTS",
            "STABILITY_BASES", "turn_towards",
            "MESH_EQUATIONS", "NORMAL_DISPLACEMENTS", "TENSIONS", "mesh_energy_density"]
+
+log = logging.getLogger(__name__)
 
 #: the tangents of :meth:`AleShellModel.stability` (module docstring, "Stability")
 STABILITY_TANGENTS = ("reduced", "penalty")
@@ -559,6 +573,10 @@ class AleShellModel(ShellModel):
         self.relax_name = "normal"
         # a failed step's fallback (solve_at): the viscous flow with this initial friction (pN/nm³; 0: none)
         self._step_flow = float(getattr(fem_options, "step_flow", 0.0))
+        # hold a buckled state's turn about the axis in equilibrate()'s solves (solvers/phase.py; _pinned_solve)
+        self._phase_condition = bool(getattr(fem_options, "phase_condition", False))
+        self._pinning = False          # equilibrate()'s solves are _pinned_solve()
+        self._held = None              # within turn_held(): (its PhaseCondition, its BorderedNewton)
         self._area_gradient = None
         self._area_border = (Border(self.tension, self.tension_load_form, self._area_constraint,
                                     ctol=1e-10 * self.reference_area, name="area")
@@ -894,6 +912,79 @@ class AleShellModel(ShellModel):
 
         return solve_by_flow(self, RelaxationRules(initial=self._step_flow), start, result, "step")
 
+    def equilibrate(self, line_search: str | None = None) -> NewtonResult:
+        """:meth:`ShellModel.equilibrate`; with ``fem.phase_condition`` its solves are :meth:`_pinned_solve`
+        (the flows' own steps, which call :meth:`_solve_once` directly, are not: their friction damps the
+        turn)."""
+        self._pinning = self._phase_condition and self._held is None
+        try:
+            return super().equilibrate(line_search)
+        finally:
+            self._pinning = False
+
+    @contextlib.contextmanager
+    def turn_held(self):
+        """With ``fem.phase_condition``, within the block every :meth:`_solve_once` holds the turn about the
+        axis that the state has on entry (solvers/phase.py; nothing is held for a round state, or without
+        the option): e.g. the homotopy of a remesh (:func:`solvers.remesh.settle`), whose states on the way
+        need not be the model's equilibria; a solve of the model itself after the block is not held. Yields
+        the :class:`solvers.phase.PhaseCondition`, or None. Collective."""
+        from solvers.phase import phase_condition
+
+        phase = phase_condition(self) if self._phase_condition and self._held is None else None
+        if phase is None:
+            yield None
+            return
+        plain = tuple(self.newton.nodal)
+        self.newton.nodal = plain + (phase,)
+        self._held = (phase, BorderedNewton(self.newton, self.borders() + [phase.border], self.fixed_dofs))
+        try:
+            yield phase
+        finally:
+            self.newton.nodal = tuple(term for term in self.newton.nodal if term is not phase)
+            self._held[1].destroy()
+            self._held = None
+            phase.destroy()
+
+    def _solve_once(self, line_search: str | None = None) -> NewtonResult:
+        if self._held is not None:
+            return self._held[1].solve()
+        return self._pinned_solve(line_search) if self._pinning else super()._solve_once(line_search)
+
+    def _pinned_solve(self, line_search: str | None = None) -> NewtonResult:
+        """A solve of a state that is not round with its turn about the axis held (:meth:`turn_held`), then
+        one without the condition from the held solution: the result is the second's, with both solves'
+        iterations. Where either fails, the model goes back to the start and solves as without the
+        condition (the iterations of all three are counted). A round state is solved as it is. Collective.
+
+        Measured (the step 18.50 → 18.25 nm of ``neck3d_buckling_quick``'s buckled branch, which Newton
+        alone cannot do: the flow that does it took 55 iterations and 338 s): held, 4 iterations (torque
+        T = 0.029 pN·nm, |F| = 1.8e-4 pN without the condition), then 7 without it; 11 iterations, 31 s.
+        Where Newton alone converges the condition can cost more: on the CI tube's branch at 18.753 nm the
+        solve from the held solution (|F| = 1.1e-3 pN, T = 0.044 pN·nm) failed, and the fallback took the 8
+        iterations Newton alone takes (28 in all). Newton on the turn alone (solves at ψ − T/(dT/dψ)) did not
+        balance the torque there: T hardly changed over 6 mrad, and on the next step it went 0.8 rad."""
+        start = self.save()
+        with self.turn_held() as phase:
+            if phase is None:
+                return super()._solve_once(line_search)
+            held = self._solve_once()
+            torque = float(phase.torque.value)
+        spent = held.iterations
+        if held.converged:
+            log.debug("turn held: %d iterations, torque %.3e pN·nm", held.iterations, torque)
+            free = super()._solve_once(line_search)
+            if free.converged:
+                return dataclasses.replace(free, iterations=spent + free.iterations)
+            spent += free.iterations
+            failure = f"the solve from the held solution: {free.reason_name}"
+        else:
+            failure = f"the solve with the turn held: {held.reason_name}"
+        log.info("turn held: %s; solving from the start without the condition", failure)
+        self.restore(start)
+        plain_result = super()._solve_once(line_search)
+        return dataclasses.replace(plain_result, iterations=spent + plain_result.iterations)
+
     def _step_state(self):
         """The splitting field N̂ (saved and restored with the state)."""
         return self.N
@@ -977,8 +1068,7 @@ class AleShellModel(ShellModel):
 
         if self._inertia is None:
             if self._stability_tangent == "reduced" and self.stability_reduction == "nodal":
-                self._inertia = ReducedInertia([self._compiled_hessian()], self.bcs,
-                                               self._area_row if self.tension_mode == "area" else None,
+                self._inertia = ReducedInertia([self._compiled_hessian()], self.bcs, self._nodal_rows,
                                                self.comm, prefix=PETSC_PREFIX + "ale_stability_",
                                                basis=self.mesh_rule_kernel)
             elif self._stability_tangent == "reduced":
@@ -1010,15 +1100,47 @@ class AleShellModel(ShellModel):
         if self._stability_tangent == "penalty":
             return "LDLT inertia of Hess Pi + tangential penalty (k_t = %g pN/nm^3)" % float(
                 self.tangential_stiffness.value)
+        turn = ("; the turn about the axis a constraint row where the state is not round"
+                if self._phase_condition else "")
         if self.stability_reduction == "nodal":
-            return "LDLT inertia of Z^T Hess Pi Z, Z the nodal basis of the mesh rules' kernel"
-        return "LDLT inertia of the saddle point [Hess Pi, C^T; C, 0], C the mesh rules' rows"
+            return "LDLT inertia of Z^T Hess Pi Z, Z the nodal basis of the mesh rules' kernel" + turn
+        return "LDLT inertia of the saddle point [Hess Pi, C^T; C, 0], C the mesh rules' rows" + turn
 
-    def _area_row(self):
-        """The area gradient gᵀ as a one-row Mat (the fixed-area tube's constraint row; collective)."""
-        from solvers.stability import row_matrix
+    def _nodal_rows(self):
+        """The rows that the nodal basis leaves to the reduced tangent (a new Mat, or None for none): the area
+        gradient gᵀ (``tension = "area"``), and the turn's row (:meth:`_turn_gradient`). Collective."""
+        from solvers.stability import append_row, row_matrix
 
-        return row_matrix(self._area_constraint()[1])
+        rows = row_matrix(self._area_constraint()[1]) if self.tension_mode == "area" else None
+        turn = self._turn_gradient()
+        if turn is None:
+            return rows
+        if rows is None:
+            rows = row_matrix(turn)
+        else:
+            stacked = append_row(rows, turn)
+            rows.destroy()
+            rows = stacked
+        turn.destroy()
+        return rows
+
+    def _turn_gradient(self):
+        """With ``fem.phase_condition``, the gradient g of the turn about the axis at the current state
+        (solvers/phase.py; a new Vec), else None, and None for a round state. As a constraint row of the
+        stability tangent it leaves the turn out of the count: on the exact tube the turn of a buckled
+        state is a zero mode (every case is axisymmetric), and on the mesh its θ, ±1e-5 to 1e-4 pN/nm³,
+        is the mesh's (measured on ``neck3d_buckling_quick``: −1.06e-5 on the state remeshed at 18.0 nm,
+        whose flow along it then failed in 120 steps). Collective."""
+        if not self._phase_condition:
+            return None
+        from solvers.phase import phase_condition
+
+        phase = phase_condition(self)
+        if phase is None:
+            return None
+        g = phase.g.copy()
+        phase.destroy()
+        return g
 
     def _compiled_hessian(self):
         """Hess Π (``_hessian``), compiled as the Jacobian is (``jacobian_blocks``)."""
@@ -1049,16 +1171,19 @@ class AleShellModel(ShellModel):
         return kind
 
     def constraint_rows(self):
-        """The rows C of the reduced stability tangent: :meth:`mesh_rule_rows`, and with ``tension = "area"``
-        the area gradient gᵀ (the tension's constraint; the Hessian already holds Λ Hess A). A new Mat."""
-        C = self.mesh_rule_rows()
-        if self.tension_mode != "area":
-            return C
+        """The rows C of the reduced stability tangent: :meth:`mesh_rule_rows`, with ``tension = "area"`` the
+        area gradient gᵀ (the tension's constraint; the Hessian already holds Λ Hess A), and the turn's row
+        (:meth:`_turn_gradient`). A new Mat."""
         from solvers.stability import append_row
 
-        stacked = append_row(C, self._area_constraint()[1])
-        C.destroy()
-        return stacked
+        C = self.mesh_rule_rows()
+        for g in ((self._area_constraint()[1] if self.tension_mode == "area" else None), self._turn_gradient()):
+            if g is None:
+                continue
+            stacked = append_row(C, g)
+            C.destroy()
+            C = stacked
+        return C
 
     def mesh_rule_rows(self, jacobian=None):
         """C = Tᵀ ∂(mesh equation + mid-edge rule)/∂u at the current state: two rows per node that

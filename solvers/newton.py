@@ -268,7 +268,9 @@ class Border:
     ``parameter``: the ``fem.Constant`` the residual depends on linearly, F = F₀ + P G; ``load_form``:
     G = ∂F/∂P, compiled; ``constraint()``: (c, g) at the current w, c a scalar measure minus its target,
     g = ∂c/∂w a PETSc Vec in the layout of w (zero at Dirichlet dofs; collective), valid until the next
-    call; ``ctol``: |c| at convergence; ``name``: for messages.
+    call; ``ctol``: |c| at convergence; ``name``: for messages. ``load_vector(vec)``, in place of
+    ``load_form`` (None then): writes a G that no form assembles into ``vec`` (a term added to the
+    residual by a :attr:`NewtonSolver.nodal` term, e.g. :class:`solvers.phase.PhaseCondition`).
     """
 
     parameter: object
@@ -276,6 +278,7 @@ class Border:
     constraint: object
     ctol: float
     name: str = "constraint"
+    load_vector: object = None
 
 
 class BorderedNewton:
@@ -357,6 +360,9 @@ class BorderedNewton:
                     nt._assemble_jacobian(nt.snes, x, nt.matrix, nt.matrix)
                     owned = self._bc_dofs[self._bc_dofs < nt.vector.getLocalSize()]
                     for border, load in zip(self.borders, self._loads):
+                        if border.load_form is None:
+                            border.load_vector(load)
+                            continue
                         with load.localForm() as local:
                             local.set(0.0)
                         fem_petsc.assemble_vector(load, border.load_form)

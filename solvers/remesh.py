@@ -349,19 +349,23 @@ def _homotopy(model, load: float, first: float, smallest: float):
     newton.nodal = tuple(newton.nodal) + (shift,)
     tau, step, iterations = 0.0, float(first), 0
     try:
-        while tau < 1.0:
-            target = min(1.0, tau + step)
-            shift.weight = 1.0 - target
-            snapshot = model.save()
-            result = model._solve_once()
-            if result.converged:
-                tau, iterations = target, iterations + result.iterations
-                continue
-            model.restore(snapshot)
-            step *= 0.5
-            log.info("settle: the homotopy step to τ = %.4g failed (%s); step %.4g", target, result.reason_name, step)
-            if step < smallest:
-                break
+        # the states on the way are no equilibria of the model: they may hold the turn about the axis
+        # (fem.phase_condition; the model's own solve at the end does not)
+        with model.turn_held():
+            while tau < 1.0:
+                target = min(1.0, tau + step)
+                shift.weight = 1.0 - target
+                snapshot = model.save()
+                result = model._solve_once()
+                if result.converged:
+                    tau, iterations = target, iterations + result.iterations
+                    continue
+                model.restore(snapshot)
+                step *= 0.5
+                log.info("settle: the homotopy step to τ = %.4g failed (%s); step %.4g", target, result.reason_name,
+                         step)
+                if step < smallest:
+                    break
     finally:
         newton.nodal = tuple(term for term in newton.nodal if term is not shift)
         residual.destroy()

@@ -48,6 +48,7 @@ and measured (tests/test_neck3d.py, benchmarks/neck3d.md).
 """
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import logging
 import math
@@ -634,6 +635,12 @@ class ShellModel:
         """The extra unknowns of the current control and their equations (:class:`solvers.newton.Border`):
         the collar pressure with the collar radius under radius control; none under pressure control."""
         return [self._radius_border] if self.control == "radius" else []
+
+    @contextlib.contextmanager
+    def turn_held(self):
+        """A block whose solves hold the state's turn about the axis: none here (yields None);
+        :meth:`solvers.ale3d.AleShellModel.turn_held` holds it."""
+        yield None
 
     def _solve_once(self, line_search: str | None = None) -> NewtonResult:
         borders = self.borders()

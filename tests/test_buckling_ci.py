@@ -261,3 +261,78 @@ def test_nodal_kernel_basis_gives_the_saddle_points_count_and_eigenvalue():
             assert theta == pytest.approx(saddle_theta, rel=1e-6) and n == saddle_n
     assert verdicts[19.25, "radius", "nodal"][0].stable
     assert verdicts[19.0, "pressure", "nodal"][0].excess == 2
+
+
+def test_the_phase_condition_holds_the_turn_and_changes_the_route_not_the_equilibrium():
+    """``fem.phase_condition`` (solvers/phase.py, ``AleShellModel._pinned_solve``) on the CI tube. A round
+    state has no turn to hold (None), and its stability tangent no turn row. On a flattened state (the unpinched tube with a normal cos 2φ bump of
+    0.5 nm, not an equilibrium) the condition measures the turn: a displacement ψ(ẑ × x) has ψ as its
+    constraint value, and the start 0, and the stability tangent counts it as a constraint row (with the
+    area's and the radius border: 3, on either basis). Solved from there under radius control at the unpinched radius, the
+    route with the turn held (held, then free) and Newton alone land on the same equilibrium (w equal to
+    1e-8 of its norm): the round tube again. Measured: 5 iterations held (both solves), 4 alone; the
+    internal energy 3.8e-6 above the first round state's, the n = 2 amplitude 1.4e-5."""
+    import numpy as np
+
+    from constrict.config import load_config
+    from solvers.phase import phase_condition
+    from studies import neck3d
+
+    model = neck3d.build_model(load_config("neck3d_buckling_ci", ["fem.phase_condition=true"]))
+    assert model.solve_at(0.0).converged
+    model.accept()
+    assert phase_condition(model) is None                       # round: nothing to hold
+    round_energy = model.internal_energy()
+    r0 = model.ring_radius()
+    x = model.positions()
+    phi, z = np.arctan2(x[:, 1], x[:, 0]), x[:, 2]
+    bump = 0.5 * np.cos(2 * phi) * np.sin(np.pi * (z - z.min()) / (z.max() - z.min()))
+    u = model.w.x.array[model.map_u].reshape(-1, 3)
+    u += bump[:, None] * model.N.x.array.reshape(-1, 3)
+    model.w.x.array[model.map_u] = u.ravel()
+    model.accept()                                              # N̂ of the flattened state
+    bumped = model.record()["mode2_amplitude"]
+    print("mode-2 amplitude of the bumped state", bumped)
+    assert bumped > 1e-2
+    phase = phase_condition(model)
+    assert phase is not None
+    assert abs(phase.constraint()[0]) < 1e-14
+    psi = 1e-3
+    x = model.positions()
+    turn = np.zeros_like(x)
+    turn[:, 0], turn[:, 1] = -x[:, 1], x[:, 0]
+    model.w.x.array[model.map_u] += psi * turn.ravel()
+    assert phase.constraint()[0] == pytest.approx(psi, rel=1e-12)
+    model.w.x.array[model.map_u] -= psi * turn.ravel()
+    phase.destroy()
+    flattened = model.save()
+    model.set_control("radius")
+    # the stability tangent takes the turn as one more constraint row where there is a turn: the area's,
+    # the radius border's and the turn's (both bases); the round state has the first two
+    C = model.mesh_rule_rows()
+    mesh_rows = C.getSize()[0]
+    C.destroy()
+    for basis, rows in (("nodal", 0), ("saddle", mesh_rows)):       # the saddle point has the mesh rows too
+        model.set_stability_basis(basis)
+        assert model.stability().expected == rows + 3
+    model.set_stability_basis("nodal")
+    results = {}
+    for held in (True, False):
+        model.restore(flattened)
+        model._phase_condition = held
+        result = model.solve_at(r0)
+        assert result.converged, result.reason_name
+        results[held] = (result.iterations, model.w.x.array.copy(), model.internal_energy(),
+                         model.record()["mode2_amplitude"])
+    print("iterations: held", results[True][0], "Newton alone", results[False][0])
+    print("internal energy (pN·nm): round", round_energy, "held", results[True][2], "alone", results[False][2])
+    print("mode-2 amplitude: held", results[True][3], "alone", results[False][3])
+    scale = np.linalg.norm(results[False][1])
+    assert np.linalg.norm(results[True][1] - results[False][1]) < 1e-8 * scale
+    # the round tube again, the bump gone (its n = 2 amplitude was above 1e-2); the nodes now sit elsewhere on
+    # it (they moved along two normals), which moves the discrete energy by a little (measured 3.8e-6)
+    for _, _, energy, amplitude in results.values():
+        assert energy == pytest.approx(round_energy, rel=1e-5) and amplitude < 1e-4
+    model._phase_condition = True
+    model.accept()                                              # N̂ of the round state, as a next step has it
+    assert phase_condition(model) is None and model.stability().expected == 2      # round again: no turn row
