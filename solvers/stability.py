@@ -128,6 +128,7 @@ class InertiaCheck:
         with projected_options(prefix, self.defaults):
             self.ksp.setFromOptions()
         self._solution = None
+        self._factored_size = None          # the size of the operator last factored
 
     def assemble(self):
         """The tangent at the current state of the forms' coefficients: the sum of the forms (collective)."""
@@ -162,6 +163,9 @@ class InertiaCheck:
     def _factor_count(self, A, border, expected: int) -> Inertia:
         """LDLᵀ of the symmetric A, its inertia, and the border's Schur complement (module docstring)."""
         A.setOption(PETSc.Mat.Option.SYMMETRIC, True)
+        if self._factored_size is not None and A.getSize() != self._factored_size:
+            self.ksp.reset()        # a constraint row came or went (e.g. the ALE model's turn): factor afresh
+        self._factored_size = A.getSize()
         with projected_options(self.prefix, self.defaults):
             self.ksp.setFromOptions()
             self.ksp.setOperators(A)

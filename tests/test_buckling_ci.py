@@ -316,6 +316,7 @@ def test_the_phase_condition_holds_the_turn_and_changes_the_route_not_the_equili
         model.set_stability_basis(basis)
         assert model.stability().expected == rows + 3
     model.set_stability_basis("nodal")
+    assert model.stability().expected == 3          # the same check on the round state below: a row fewer
     results = {}
     for held in (True, False):
         model.restore(flattened)
