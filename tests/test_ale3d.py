@@ -474,15 +474,17 @@ def test_short_tube_relaxes_onto_the_buckled_branch():
 
 def test_buckling_quick_study_finds_the_bifurcation_and_follows_both_paths(run_constrict, tmp_path):
     """`constrict run neck3d_buckling_quick` (issue #8's quick study, on the 8-fold symmetric mesh, follow =
-    "both", the mesh rows on the step and flows where Newton cannot step or remesh; measured 46 min with
-    two other runs beside it, slow for its ALE JIT, its stability checks and its flows). The round path:
+    "both", the mesh rows on the step, flows where Newton cannot step or remesh, the turn about the axis
+    held; measured 13.6 min, the round path 163 s and the stable one 606 s; slow for its ALE JIT, its
+    stability checks and its flows). The round path:
     stays round (n = 2 amplitude below 1e-12), is stable down to one critical point, located by bisection
     and the secant of θ (measured 19.0278 nm, line load 4.3827 pN/nm; with the rows on the total
     displacement 19.0275, 4.3821), a symmetry-breaking one (n = 2 at both ends of the bracket), and
     unstable below it. The stable path starts from the round path's last stable state before it and takes
     over its critical point; its saddle (19.0012 nm) is left by the viscous flow along n = 2 (measured 9
     steps), and every later saddle too (measured: one, at 18.25 nm, along n = 1, after a second critical
-    point at 18.380 nm: the neck moves sideways, 18 flow steps); every recorded state is stable, and from
+    point at 18.394 nm: the neck moves sideways, 12 flow steps; with ``fem.phase_condition`` the turn about
+    the axis is no saddle's mode); every recorded state is stable, and from
     the critical point on flattened (n = 2 amplitude above 0.04), needing less collar load than the round
     path at the same collar radius (against the 3D round path: measured 0.884 at 18.75 nm, 0.820 at 18.5,
     0.766 at 18.25, 0.716 at 18.0; against the axisymmetric one 0.918, 0.850, 0.792, 0.740) and with a
