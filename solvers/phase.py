@@ -10,9 +10,9 @@ update of the step to 18.25 nm raised |F| from 7.0 to 9.5e4 pN, and the solve di
 frictionless solves that end a viscous flow on that branch fail the same way (|F| 0.16 → 183 pN at
 their first update).
 
-The standard cure for a continuous symmetry (a phase condition; e.g. Champneys & Sandstede, in
-"Numerical Continuation Methods for Dynamical Systems", Springer 2007, §2.3) is one more border: the
-solve's turn ψ away from its start u_s is held at zero by a multiplier T,
+The standard device of continuation under a continuous symmetry, a phase condition (as for the relative
+equilibria of equivariant problems), is one more border: the solve's turn ψ away from its start u_s is
+held at zero by a multiplier T,
 
     F(u) + T g = 0,    c(u) = gᵀ(u − u_s) = 0,    g = M e / (eᵀ M e),
 
@@ -52,10 +52,9 @@ class PhaseCondition:
     multiplier's rows and on the Dirichlet rows. Use :attr:`border` with the model's own borders and
     add the object to :attr:`solvers.newton.NewtonSolver.nodal` for the solve; :meth:`destroy` after."""
 
-    def __init__(self, model, g, turn_norm: float):
+    def __init__(self, model, g):
         self.model = model
         self.g = g
-        self.turn_norm = turn_norm          # (eᵀ M e)^½, nm²·(nm per radian): what c was scaled by
         self.torque = _Multiplier()
         self.start = compat.petsc_vec(model.w).copy()
         self._difference = self.start.duplicate()
@@ -107,4 +106,4 @@ def phase_condition(model, floor: float = 1e-6) -> PhaseCondition | None:
     turn_norm2 = g.dot(e)
     e.destroy()
     g.scale(1.0 / turn_norm2)
-    return PhaseCondition(model, g, float(np.sqrt(turn_norm2)))
+    return PhaseCondition(model, g)
