@@ -785,7 +785,9 @@ class Neck3dFemSection:
                                   doc='"ale": each solve of a state that is not round holds its turn about the axis '
                                       '(solvers/phase.py: a buckled neck turns at almost no cost, and Newton\'s '
                                       'update along that turn diverges), then solves again without the condition '
-                                      'from there; only that solve\'s convergence counts')
+                                      'from there (only that solve\'s convergence counts); remeshes\' homotopies hold '
+                                      'it throughout; and the stability check takes it as a constraint row (the turn '
+                                      'is free on the exact tube, its θ on the mesh the mesh\'s)')
     remesh_transfer: str = param("field", type=str, choices=("field", "profile"),
                                  doc='"ale": how a remesh moves the surface: "field" (the discrete surface itself, '
                                      'any shape) or "profile" (its mean meridian revolved: exactly round)')

@@ -1133,14 +1133,9 @@ class AleShellModel(ShellModel):
         whose flow along it then failed in 120 steps). Collective."""
         if not self._phase_condition:
             return None
-        from solvers.phase import phase_condition
+        from solvers.phase import turn_gradient
 
-        phase = phase_condition(self)
-        if phase is None:
-            return None
-        g = phase.g.copy()
-        phase.destroy()
-        return g
+        return turn_gradient(self)
 
     def _compiled_hessian(self):
         """Hess Π (``_hessian``), compiled as the Jacobian is (``jacobian_blocks``)."""

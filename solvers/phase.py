@@ -20,12 +20,13 @@ e = ẑ × x the turn's velocity at the start's nodes (nm per radian), M the nor
 (the ALE model's nodes move along the normal; :meth:`solvers.shell3d.ShellModel.normal_mass`), so that
 c is the turn ψ (radians) of the normal motion, and T (pN·nm) the torque that holds it. On the exact
 tube T = 0 at the solution; on the mesh T is what the mesh's preference of one angle leaves. The pinned
-solution is therefore not yet the model's own equilibrium: :meth:`solvers.ale3d.AleShellModel` solves
-again without the condition from it (a small turn, along a mode that the pinned solve found, where
-Newton converges), and only that solve's convergence counts.
+solution is therefore not yet the model's own equilibrium:
+:meth:`solvers.ale3d.AleShellModel._pinned_solve` solves again without the condition from it, and only
+that solve's convergence counts. The same g is a constraint row of the ALE stability check
+(:meth:`solvers.ale3d.AleShellModel._turn_gradient`).
 
-A round state has no turn to hold (e·n = 0): :func:`phase_condition` returns None there, below a
-relative normal part ``floor`` of the turn.
+A round state has no turn to hold (e·n = 0): :func:`turn_gradient` and :func:`phase_condition` return
+None there, below a relative normal part ``floor`` of the turn.
 """
 from __future__ import annotations
 
@@ -35,7 +36,7 @@ from mpi4py import MPI
 from constrict import compat
 from solvers.newton import Border
 
-__all__ = ["PhaseCondition", "phase_condition"]
+__all__ = ["PhaseCondition", "phase_condition", "turn_gradient"]
 
 
 class _Multiplier:
@@ -82,10 +83,10 @@ class PhaseCondition:
             vec.destroy()
 
 
-def phase_condition(model, floor: float = 1e-6) -> PhaseCondition | None:
-    """The phase condition at ``model``'s current state, or None where its turn about the z axis has
-    (almost) no normal part: Σ(e·N̂)² ≤ ``floor`` Σ|e|² over the nodes (a round state; N̂ the model's
-    splitting normal). Collective."""
+def turn_gradient(model, floor: float = 1e-6):
+    """g = M e/(eᵀMe) of the turn about the z axis at ``model``'s current state (a new PETSc Vec in the
+    layout of the unknowns; module docstring), or None where the turn has (almost) no normal part:
+    Σ(e·N̂)² ≤ ``floor`` Σ|e|² over the nodes (a round state; N̂ the model's splitting normal). Collective."""
     x = model.positions()
     owned = model.V_u.dofmap.index_map.size_local
     turn = np.zeros_like(x)
@@ -96,14 +97,19 @@ def phase_condition(model, floor: float = 1e-6) -> PhaseCondition | None:
     if parts[0] <= floor * parts[1]:
         return None
     e = compat.petsc_vec(model.w).duplicate()
-    e.set(0.0)
     fill = np.zeros(model.w.x.array.size)
     fill[model.map_u] = turn.ravel()
     e.array[:] = fill[: e.getLocalSize()]
     mass = model.normal_mass()                 # zero on the Dirichlet rows and columns
     g = e.duplicate()
     mass.mult(e, g)
-    turn_norm2 = g.dot(e)
+    g.scale(1.0 / g.dot(e))
     e.destroy()
-    g.scale(1.0 / turn_norm2)
-    return PhaseCondition(model, g)
+    return g
+
+
+def phase_condition(model, floor: float = 1e-6) -> PhaseCondition | None:
+    """The phase condition at ``model``'s current state (:func:`turn_gradient`), or None for a round state.
+    Collective."""
+    g = turn_gradient(model, floor)
+    return None if g is None else PhaseCondition(model, g)

@@ -265,13 +265,14 @@ def test_nodal_kernel_basis_gives_the_saddle_points_count_and_eigenvalue():
 
 def test_the_phase_condition_holds_the_turn_and_changes_the_route_not_the_equilibrium():
     """``fem.phase_condition`` (solvers/phase.py, ``AleShellModel._pinned_solve``) on the CI tube. A round
-    state has no turn to hold (None), and its stability tangent no turn row. On a flattened state (the unpinched tube with a normal cos 2φ bump of
-    0.5 nm, not an equilibrium) the condition measures the turn: a displacement ψ(ẑ × x) has ψ as its
-    constraint value, and the start 0, and the stability tangent counts it as a constraint row (with the
-    area's and the radius border: 3, on either basis). Solved from there under radius control at the unpinched radius, the
-    route with the turn held (held, then free) and Newton alone land on the same equilibrium (w equal to
-    1e-8 of its norm): the round tube again. Measured: 5 iterations held (both solves), 4 alone; the
-    internal energy 3.8e-6 above the first round state's, the n = 2 amplitude 1.4e-5."""
+    state has no turn to hold (None), and its stability tangent no turn row. On a flattened state (the
+    unpinched tube with a normal cos 2φ bump of 0.5 nm, not an equilibrium) the condition measures the
+    turn: a displacement ψ(ẑ × x) has ψ as its constraint value, the start 0; and the stability tangent
+    counts it as a constraint row (with the area's and the radius border's: 3, on either basis). Solved
+    from there under radius control at the unpinched radius, the route with the turn held (held, then
+    free) and Newton alone land on the same equilibrium (w equal to 1e-8 of its norm): the round tube
+    again. Measured: 5 iterations held (both solves), 4 alone; the internal energy 3.8e-6 above the first
+    round state's, the n = 2 amplitude 1.4e-5."""
     import numpy as np
 
     from constrict.config import load_config
