@@ -708,6 +708,11 @@ class Neck3dFemSection:
                                    "sector, so the discrete problem keeps the tube's N-fold symmetry and a round "
                                    "state stays round (no imperfection from the mesh: a bifurcation is a clean one); "
                                    "every remesh builds its mesh the same way")
+    mesh_mirror: bool = param(False, type=bool,
+                              doc="with mesh_symmetry N: each sector is a half sector and its mirror image, so the "
+                                  "mesh also has N mirror planes through the axis (every remesh keeps them) and a "
+                                  "saddle is left along a mode aligned with one of them: a buckled state symmetric "
+                                  "about a mirror stays so, and no update turns it about the axis")
     penalty_alpha: float = param(8.0, type=float, gt=0.0, le=1e3, doc="C0 interior-penalty α")
     formulation: str = param("lagrangian", type=str, choices=("lagrangian", "ale"),
                              doc='"lagrangian": the mesh is the material (area multiplier λ, shear '
@@ -936,6 +941,8 @@ class Neck3dConfig:
             raise ConfigError(f"fem.collar_mesh_size = {f.collar_mesh_size:g} must be <= fem.mesh_size = {f.mesh_size:g} (nm)")
         if f.mesh_symmetry in (1, 2):
             raise ConfigError(f"fem.mesh_symmetry = {f.mesh_symmetry} must be 0 (none) or at least 3 sectors")
+        if f.mesh_mirror and not f.mesh_symmetry:
+            raise ConfigError("fem.mesh_mirror = true needs fem.mesh_symmetry >= 3 (the mirrors are the sectors')")
         if f.jacobian_blocks not in (1, 3, 9):
             raise ConfigError(f"fem.jacobian_blocks = {f.jacobian_blocks} must be 1 (whole), 3 or 9 (component blocks)")
         if f.jacobian_blocks != 1 and f.formulation != "ale":

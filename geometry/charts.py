@@ -45,6 +45,18 @@ class Chart:
     facet_tags: object
     inner_radius: float
     outer_radius: float
+    #: a symmetric mesh (:func:`ring_annulus_chart`): its number of sectors (0: none), whether each sector
+    #: is two mirror images of a half sector, and the angle (rad) its first sector starts at
+    sectors: int = 0
+    mirrored: bool = False
+    rotation: float = 0.0
+
+    def mirror_angles(self) -> tuple:
+        """Azimuths (rad) of the lines through the origin about which the mesh is its own mirror image:
+        the N lines at rotation + kπ/N of a mirrored mesh of N sectors, none otherwise."""
+        if not (self.mirrored and self.sectors):
+            return ()
+        return tuple(self.rotation + k * np.pi / self.sectors for k in range(self.sectors))
 
 
 _GMSH_READY = False
@@ -154,7 +166,8 @@ RING = 20
 
 
 def ring_annulus_chart(inner_radius: float, outer_radius: float, size, rings=(),
-                       comm=MPI.COMM_WORLD, rotation: float = 0.0, symmetry: int = 0) -> Chart:
+                       comm=MPI.COMM_WORLD, rotation: float = 0.0, symmetry: int = 0,
+                       mirror: bool = False) -> Chart:
     """Annulus chart whose mesh follows the circles ``rings`` (chart radii), with a size function.
 
     ``size(ρ)`` is the element size in the chart at chart radius ρ (a Python
@@ -173,7 +186,10 @@ def ring_annulus_chart(inner_radius: float, outer_radius: float, size, rings=(),
     surfaces and curves): a mesh with the N-fold rotational symmetry of the
     annulus, so that a problem posed on it keeps that symmetry exactly (a
     round state stays round: no imperfection from the mesh). 0: gmsh meshes
-    the whole annulus at once (no symmetry).
+    the whole annulus at once (no symmetry). ``mirror`` (with ``symmetry``):
+    each sector is a half sector (angle π/N) and its mirror image, so the
+    mesh also has the N mirror lines of the dihedral group D_N
+    (:meth:`Chart.mirror_angles`): a state symmetric about one of them stays so.
     """
     rings = sorted(float(r) for r in rings)
     if not 0.0 < inner_radius < outer_radius:
@@ -182,12 +198,14 @@ def ring_annulus_chart(inner_radius: float, outer_radius: float, size, rings=(),
         raise ValueError(f"rings {rings} must lie inside the annulus ({inner_radius}, {outer_radius})")
     if symmetry and symmetry < 3:
         raise ValueError(f"symmetry must be 0 or at least 3 sectors, got {symmetry}")
+    if mirror and not symmetry:
+        raise ValueError("a mirrored mesh needs symmetry >= 3 sectors")
     gmsh = _gmsh_session()
     gmsh.model.add("ring_annulus")
     occ = gmsh.model.occ
     circle_radii = [inner_radius, *rings, outer_radius]
     if symmetry:
-        _symmetric_annulus(gmsh, circle_radii, int(symmetry))
+        _symmetric_annulus(gmsh, circle_radii, int(symmetry), bool(mirror))
     else:
         outer = occ.addDisk(0, 0, 0, outer_radius, outer_radius)
         hole = occ.addDisk(0, 0, 0, inner_radius, inner_radius)
@@ -199,7 +217,7 @@ def ring_annulus_chart(inner_radius: float, outer_radius: float, size, rings=(),
         occ.rotate(occ.getEntities(2), 0, 0, 0, 0, 0, 1, float(rotation))
     occ.synchronize()
     if symmetry:
-        _make_periodic(gmsh, int(symmetry), float(rotation))
+        _make_periodic(gmsh, int(symmetry), float(rotation), bool(mirror))
     surfaces = gmsh.model.getEntities(2)
     gmsh.model.addPhysicalGroup(2, [s[1] for s in surfaces], SURFACE)
     groups = {INNER: [], OUTER: [], **{RING + k: [] for k in range(len(rings))}}
@@ -226,24 +244,31 @@ def ring_annulus_chart(inner_radius: float, outer_radius: float, size, rings=(),
         gmsh.model.mesh.removeSizeCallback()
     gmsh.model.remove()
     log.info("ring annulus chart: %d cells, %d rings%s", mesh.topology.index_map(2).size_global, len(rings),
-             f", {symmetry}-fold symmetric" if symmetry else "")
-    return Chart(mesh, facet_tags, inner_radius, outer_radius)
+             f", {symmetry}-fold symmetric" + (" with mirrors" if mirror else "") if symmetry else "")
+    return Chart(mesh, facet_tags, inner_radius, outer_radius, int(symmetry), bool(mirror), float(rotation))
 
 
-def _symmetric_annulus(gmsh, radii: list, sectors: int):
+def _symmetric_annulus(gmsh, radii: list, sectors: int, mirror: bool = False):
     """The annulus between radii[0] and radii[-1], cut by the circles radii[1:-1], as ``sectors`` copies of
-    one sector (angle 2π/sectors: its arcs, radial edges and surfaces) turned about the origin and glued."""
+    one sector (angle 2π/sectors: its arcs, radial edges and surfaces) turned about the origin and glued;
+    with ``mirror`` the sector is a half sector (angle π/sectors) and its mirror image about the line at
+    angle π/sectors."""
     occ = gmsh.model.occ
     angle = 2 * np.pi / sectors
+    piece = angle / 2 if mirror else angle
     centre = occ.addPoint(0, 0, 0)
     first = [occ.addPoint(r, 0, 0) for r in radii]
-    last = [occ.addPoint(r * np.cos(angle), r * np.sin(angle), 0) for r in radii]
+    last = [occ.addPoint(r * np.cos(piece), r * np.sin(piece), 0) for r in radii]
     arcs = [occ.addCircleArc(a, centre, b) for a, b in zip(first, last)]
     edge0 = [occ.addLine(first[i], first[i + 1]) for i in range(len(radii) - 1)]
     edge1 = [occ.addLine(last[i], last[i + 1]) for i in range(len(radii) - 1)]
     sector = [(2, occ.addPlaneSurface([occ.addCurveLoop([edge0[i], arcs[i + 1], -edge1[i], -arcs[i]])]))
               for i in range(len(radii) - 1)]
     occ.remove([(0, centre)])
+    if mirror:
+        image = occ.copy(sector)
+        occ.mirror(image, -np.sin(piece), np.cos(piece), 0, 0)     # the plane through the line at angle π/N
+        sector = sector + image
     pieces = list(sector)
     for k in range(1, sectors):
         copy = occ.copy(sector)
@@ -252,25 +277,51 @@ def _symmetric_annulus(gmsh, radii: list, sectors: int):
     occ.fragment(pieces, [])          # glue the copies along their shared edges
 
 
-def _make_periodic(gmsh, sectors: int, rotation: float):
-    """Every curve and surface of sector k ≥ 1 meshed as the turned copy of its sector-0 counterpart
-    (gmsh periodic meshes; entities matched by the angle and radius of their centre of mass; sector 0
-    starts at the angle ``rotation``)."""
+def turn_about_axis(angle: float) -> np.ndarray:
+    """The rotation by ``angle`` (rad) about the z axis (3 × 3)."""
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def reflection(angle: float) -> np.ndarray:
+    """The mirror image about the vertical plane through the line at azimuth ``angle`` (rad): x, y
+    reflected about that line, z kept (3 × 3, symmetric, its own inverse)."""
+    c, s = np.cos(2 * angle), np.sin(2 * angle)
+    return np.array([[c, s, 0.0], [s, -c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _make_periodic(gmsh, sectors: int, rotation: float, mirror: bool = False):
+    """Every curve and surface of piece k ≥ 1 meshed as the image of its counterpart in the first piece
+    (gmsh periodic meshes; entities matched by the angle and radius of their centre of mass; piece 0
+    starts at the angle ``rotation``). The pieces are the sectors (angle 2π/N, images by rotation), or
+    with ``mirror`` the half sectors (π/N): an odd one is the mirror image of the even one before it about
+    the line between them. The radial edges between pieces are turned copies of the first edge (at the
+    even multiples of the piece angle) or, with ``mirror``, of the second (at the odd multiples)."""
     occ = gmsh.model.occ
-    angle = 2 * np.pi / sectors
+    count = 2 * sectors if mirror else sectors
+    angle = 2 * np.pi / count
     for dim in (1, 2):
         classes = {}
         for _, tag in gmsh.model.getEntities(dim):
             x, y, _ = occ.getCenterOfMass(dim, tag)
             phi, radius = (np.arctan2(y, x) - rotation) % (2 * np.pi), np.hypot(x, y)
-            on_edge = abs(phi / angle - round(phi / angle)) < 1e-6        # a radial edge between sectors
-            k = round(phi / angle) % sectors if on_edge else int(phi // angle)
-            classes.setdefault((on_edge, round(radius, 6)), {})[k] = tag
-        for key, by_sector in classes.items():
-            if sorted(by_sector) != list(range(sectors)):
-                raise RuntimeError(f"symmetric chart: entities of dimension {dim} at {key} are not one per sector")
-            for k, tag in by_sector.items():
-                if k:
-                    c, s = np.cos(k * angle), np.sin(k * angle)
-                    gmsh.model.mesh.setPeriodic(dim, [tag], [by_sector[0]],
-                                                [c, -s, 0, 0, s, c, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1])
+            on_edge = abs(phi / angle - round(phi / angle)) < 1e-6        # a radial edge between pieces
+            k = round(phi / angle) % count if on_edge else int(phi // angle)
+            parity = k % 2 if (mirror and on_edge) else 0
+            classes.setdefault((on_edge, parity, round(radius, 6)), {})[k] = tag
+        for key, by_piece in classes.items():
+            on_edge, parity = key[0], key[1]
+            expected = [k for k in range(count) if not (mirror and on_edge) or k % 2 == parity]
+            if sorted(by_piece) != expected:
+                raise RuntimeError(f"symmetric chart: entities of dimension {dim} at {key} are not one per piece")
+            master = expected[0]
+            for k, tag in by_piece.items():
+                if k == master:
+                    continue
+                if on_edge or not mirror or k % 2 == 0:
+                    image = turn_about_axis((k - master) * angle)
+                else:
+                    image = turn_about_axis((k - 1) * angle) @ reflection(rotation + angle)   # the line between pieces 0 and 1
+                affine = np.eye(4)
+                affine[:3, :3] = image
+                gmsh.model.mesh.setPeriodic(dim, [tag], [by_piece[master]], list(affine.ravel()))

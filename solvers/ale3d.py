@@ -132,6 +132,9 @@ its multiplier the holding torque) and then solves without it from the held solu
 (:meth:`AleShellModel._pinned_solve`), so the state is the model's own equilibrium; the homotopy of a
 remesh holds it throughout (:meth:`AleShellModel.turn_held`). Measured on the 4/1 mesh at 18.50 nm, the
 step to 18.25 nm that Newton alone cannot do: 4 + 7 iterations (31 s), against a flow of 55 (338 s).
+On a mirrored mesh (``fem.mesh_mirror``, solvers/mirror.py) the branch keeps a mirror plane of the mesh
+instead, and the turn, antisymmetric about it, takes no part in the solves: there the held and the free
+solve are one (measured: the same states to 1e-10 with and without the condition).
 
 The collar ring's nodes follow a rule too (:class:`RingRule`: at the collar's height z_c): radius
 control holds their mean radius, and the band acts at the current height, so the ring must stay
@@ -1037,9 +1040,19 @@ class AleShellModel(ShellModel):
         edge terms, the part of Π the equilibrium is stationary for besides the tension's and the collar's
         (``bending_energy_pNnm`` is its Helfrich part alone; at fixed area dΠ_int = P dV_c along a path of
         equilibria, up to the tangential residual ALE leaves to the mesh equation). With the tension
-        reservoir the area is free, so ``area_change`` replaces ``area_error``."""
+        reservoir the area is free, so ``area_change`` replaces ``area_error``. On a mirrored mesh
+        (``fem.mesh_mirror``) ``mirror_asymmetry``: the least relative antisymmetric part of the state
+        about the mesh's mirrors (:meth:`solvers.mirror.MeshMirrors.asymmetry`; ~1e-12 for a state that
+        keeps a mirror)."""
         rec = super().record(window)
         rec["tension_pN_per_nm"] = float(self.tension.value)
+        if self.chart.mirror_angles():
+            from solvers.mirror import MeshMirrors
+
+            if getattr(self, "_mirrors", None) is None:
+                self._mirrors = MeshMirrors(self)
+            owned = self.V_u.dofmap.index_map.size_local * 3
+            rec["mirror_asymmetry"] = float(np.min(self._mirrors.asymmetry(self.w.x.array[:owned])))
         if self.tension_mode == "reservoir":
             rec["area_change"] = rec.pop("area_error")
         rec["chart_stretch"] = self.chart_stretch

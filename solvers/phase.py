@@ -26,7 +26,9 @@ that solve's convergence counts. The same g is a constraint row of the ALE stabi
 (:meth:`solvers.ale3d.AleShellModel._turn_gradient`).
 
 A round state has no turn to hold (e·n = 0): :func:`turn_gradient` and :func:`phase_condition` return
-None there, below a relative normal part ``floor`` of the turn.
+None there, below a relative normal part ``floor`` of the turn. On a mirrored mesh (``fem.mesh_mirror``,
+:mod:`solvers.mirror`) a state symmetric about a mirror plane has T = 0 by symmetry (g is antisymmetric
+about it): the held and the free solve are then one, and the condition's use is its stability row.
 """
 from __future__ import annotations
 

@@ -227,12 +227,15 @@ def _frictionless_solve(model, newton, plain_nodal, friction, stable: bool) -> b
 
 @dataclass
 class SaddleExit:
-    """Outcome of :func:`leave_saddle`: the seed mode (θ in pN/nm³, azimuthal number n) and the flow
-    (:class:`RelaxationResult`; None when there was no negative mode to seed)."""
+    """Outcome of :func:`leave_saddle`: the seed mode (θ in pN/nm³, azimuthal number n), the flow
+    (:class:`RelaxationResult`; None when there was no negative mode to seed), and on a mirrored mesh the
+    azimuth (degrees) of the mirror the seed was made symmetric about (None: the mode as it was;
+    :func:`solvers.mirror.aligned_seed`)."""
 
     theta: float
     mode_number: int
     flow: RelaxationResult | None
+    mirror_deg: float | None = None
 
     @property
     def converged(self) -> bool:
@@ -247,7 +250,9 @@ def leave_saddle(model, seed: float = 0.2, friction: float = 4.0, count: int = 4
     friction c₀ = ``friction``·|θ|) to a frictionless, stable equilibrium. A seed along the unstable
     mode is the branch switch of a gradient flow: the flow leaves the saddle along that mode and stops
     at a minimum, whichever sign the seed has (for the n ≥ 1 pairs of a round neck the two signs are one
-    state turned about the axis). On failure the model is back at the saddle. Collective."""
+    state turned about the axis). On a mirrored mesh (``fem.mesh_mirror``) the seed is the mode's part
+    symmetric about one of the state's mirrors (:func:`solvers.mirror.aligned_seed`), so the flow and the
+    branch beyond keep that mirror. On failure the model is back at the saddle. Collective."""
     snapshot = model.save()
     modes = model.softest_modes(count, target=-0.05, vectors=True)
     candidates = [m for m in modes if m["mode_number"] != 0] if model.control == "radius" else modes
@@ -258,6 +263,10 @@ def leave_saddle(model, seed: float = 0.2, friction: float = 4.0, count: int = 4
     if chosen is None or chosen["theta"] >= 0.0:
         return SaddleExit(chosen["theta"] if chosen else float("nan"), chosen["mode_number"] if chosen else -1, None)
     owned = phi.size
+    from solvers.mirror import aligned_seed
+
+    phi, mirror, _ = aligned_seed(model, phi)       # on a mirrored mesh: symmetric about one of the state's mirrors
+    mirror_deg = None if mirror is None else math.degrees(mirror)
     phi[model.fixed_dofs[model.fixed_dofs < owned]] = 0.0
     u_owned = model.map_u[model.map_u < owned]           # the displacement dofs among the owned ones
     scale = _largest_normal_part(model, phi[u_owned].reshape(-1, 3))
@@ -269,4 +278,4 @@ def leave_saddle(model, seed: float = 0.2, friction: float = 4.0, count: int = 4
     log.info("left the saddle along θ = %.3e pN/nm³ (n = %d): %s after %d flow steps, largest normal motion %.3f nm",
              chosen["theta"], chosen["mode_number"], "stable" if flow.converged else "FAILED: " + flow.reason,
              flow.steps, flow.travel)
-    return SaddleExit(chosen["theta"], chosen["mode_number"], flow)
+    return SaddleExit(chosen["theta"], chosen["mode_number"], flow, mirror_deg)

@@ -98,19 +98,22 @@ def around_capped_size(profile, size, elements_around: int):
     return capped
 
 
-def conformal_chart(profile, s_ring: float, size, elements_around: int, comm, symmetry: int = 0):
+def conformal_chart(profile, s_ring: float, size, elements_around: int, comm, symmetry: int = 0,
+                    mirror: bool = False, rotation: float = 0.0):
     """The conformal chart of a revolved ``profile`` (:class:`geometry.surfaces.RevolvedProfile`): the
     annulus 1 ≤ ρ ≤ exp(∫ds/r) with a ring at the chart radius of the collar's arc length ``s_ring``
     (:func:`geometry.charts.ring_annulus_chart`), meshed for the 3D element size
     :func:`around_capped_size` of ``size(s)`` (nm), so the neck keeps ``elements_around`` elements around
     as it narrows; ``symmetry`` N ≥ 3: N turned copies of one sector's mesh (as the first mesh's
-    ``fem.mesh_symmetry``, so a round state stays exactly round across remeshes). gmsh's inputs are
-    rounded (:func:`_rounded`). Collective on ``comm``."""
+    ``fem.mesh_symmetry``, so a round state stays exactly round across remeshes); ``mirror``, ``rotation``:
+    each sector two mirror images, the first starting at that angle (rad; as the first mesh's
+    ``fem.mesh_mirror``, ``fem.mesh_rotation``). gmsh's inputs are rounded (:func:`_rounded`). Collective
+    on ``comm``."""
     chart_size = profile.chart_size(around_capped_size(profile, size, elements_around))
     return charts.ring_annulus_chart(1.0, _rounded(profile.outer_chart_radius, 10),
                                      lambda rho: _rounded(float(chart_size(rho)), 4),
                                      rings=[_rounded(float(profile.chart_radius(s_ring)), 10)], comm=comm,
-                                     symmetry=symmetry)
+                                     symmetry=symmetry, mirror=mirror, rotation=rotation)
 
 
 def state_profile(state) -> surfaces.RevolvedProfile:
@@ -124,13 +127,13 @@ def state_profile(state) -> surfaces.RevolvedProfile:
 
 
 def model_on_profile(model, profile, s_ring: float, size, elements_around: int, embedding=None, symmetry: int = 0,
-                     **changes):
+                     mirror: bool = False, rotation: float = 0.0, **changes):
     """``model`` (:class:`solvers.ale3d.AleShellModel`) rebuilt on the :func:`conformal_chart` of ``profile``
     (``size(s)``, ``elements_around`` as there; the collar ring at arc length ``s_ring``), its reference X0
     ``embedding`` (default: the profile revolved), the mid-edge nodes placed (:func:`place_midedge_nodes`);
-    ``symmetry`` as :func:`conformal_chart`;
+    ``symmetry``, ``mirror``, ``rotation`` as :func:`conformal_chart`;
     ``changes`` as :meth:`solvers.ale3d.AleShellModel.rebuilt`. Unloaded and unsolved; collective."""
-    chart = conformal_chart(profile, s_ring, size, elements_around, model.comm, symmetry)
+    chart = conformal_chart(profile, s_ring, size, elements_around, model.comm, symmetry, mirror, rotation)
     embedding = profile.embedding() if embedding is None else embedding
 
     def height(x):
@@ -195,7 +198,8 @@ def remesh(model, size, elements_around: int, transfer: str = "field", symmetry:
 
     ``size(d)``: the 3D element size (nm) at meridian arc length d (nm) from the collar ring;
     ``elements_around``: the least number of elements around the neck (h ≤ 2π r/n); ``symmetry``: the new
-    chart's sectors (:func:`conformal_chart`; 0: none); ``changes``: model
+    chart's sectors (:func:`conformal_chart`; 0: none; a mirrored chart of as many sectors stays mirrored,
+    about the same lines, so that a state symmetric about one keeps that symmetry); ``changes``: model
     options the new model takes otherwise (:meth:`solvers.ale3d.AleShellModel.rebuilt`).
     The new model carries the old one's load (collar pressure, tension, control, target radius) and its
     reference collar radius (so constriction stays measured from the start); it is not solved.
@@ -247,8 +251,10 @@ def remesh(model, size, elements_around: int, transfer: str = "field", symmetry:
     def held_normal(x):           # the held edges keep the normal they were given (AleShellModel._hold_normals)
         return held(old_chart_point(x)).T
 
+    mirrored = bool(model.chart.mirrored and symmetry == model.chart.sectors)     # the mirrors stay where they are
     new = model_on_profile(model, profile, s_ring, lambda s: size(np.abs(s - s_ring)), elements_around,
-                           embed if transfer == "field" else None, symmetry, held_normal=held_normal, **changes)
+                           embed if transfer == "field" else None, symmetry, mirror=mirrored,
+                           rotation=model.chart.rotation if mirrored else 0.0, held_normal=held_normal, **changes)
     new.set_control(model.control)
     new.collar.update(float(model.collar.pressure.value))
     new.tension.value = float(model.tension.value)

@@ -150,7 +150,7 @@ def build_model(cfg, comm=None):
     chart = charts.ring_annulus_chart(1.0, profile.outer_chart_radius, profile.chart_size(size),
                                       rings=[float(profile.chart_radius(s_collar))],
                                       rotation=math.radians(cfg.fem.mesh_rotation),
-                                      symmetry=cfg.fem.mesh_symmetry, **kwargs)
+                                      symmetry=cfg.fem.mesh_symmetry, mirror=cfg.fem.mesh_mirror, **kwargs)
     edges = {charts.INNER: shell3d.EdgeCondition(), charts.OUTER: shell3d.EdgeCondition()}
     if cfg.study.case == "cap":     # the pole hole (the chart's inner edge) on the axis, free to rise
         edges[charts.INNER] = shell3d.EdgeCondition(components=(0, 1))
@@ -575,7 +575,8 @@ def _trace_path(cfg, run, model, first_iterations: int, r0: float, follow: str, 
             criticals[-1].update(unstable_mode_n=out.mode_number, unstable_mode_theta_pN_per_nm3=out.theta)
         exits.append({"step": step.index, "collar_radius_nm": model.ring_radius(), "theta_pN_per_nm3": out.theta,
                       "mode_n": out.mode_number, "converged": out.converged, "flow_steps": flow.steps if flow else 0,
-                      "travel_nm": flow.travel if flow else 0.0, "reason": flow.reason if flow else "no negative mode"})
+                      "travel_nm": flow.travel if flow else 0.0, "reason": flow.reason if flow else "no negative mode",
+                      "seed_mirror_deg": out.mirror_deg})
         if not out.converged:
             run.log.warning("step %d: the flow from the saddle failed (%s); the path stays on it", step.index,
                             exits[-1]["reason"])

@@ -473,24 +473,26 @@ def test_short_tube_relaxes_onto_the_buckled_branch():
 
 
 def test_buckling_quick_study_finds_the_bifurcation_and_follows_both_paths(run_constrict, tmp_path):
-    """`constrict run neck3d_buckling_quick` (issue #8's quick study, on the 8-fold symmetric mesh, follow =
-    "both", the mesh rows on the step, flows where Newton cannot step or remesh, the turn about the axis
-    held; measured 13.6 min, the round path 163 s and the stable one 606 s; slow for its ALE JIT, its
-    stability checks and its flows). The round path:
+    """`constrict run neck3d_buckling_quick` (issue #8's quick study, on the 8-fold symmetric mesh with its
+    8 mirrors, follow = "both", the mesh rows on the step, flows where Newton cannot step or remesh, the
+    turn about the axis held; measured 9.6 min beside two other runs, the stable path 383 s; slow for its
+    ALE JIT, its stability checks and its flows). The round path:
     stays round (n = 2 amplitude below 1e-12), is stable down to one critical point, located by bisection
-    and the secant of θ (measured 19.0278 nm, line load 4.3827 pN/nm; with the rows on the total
-    displacement 19.0275, 4.3821), a symmetry-breaking one (n = 2 at both ends of the bracket), and
+    and the secant of θ (measured 19.0369 nm, line load 4.3686 pN/nm; on the earlier mesh without mirrors
+    19.0278, 4.3827), a symmetry-breaking one (n = 2 at both ends of the bracket), and
     unstable below it. The stable path starts from the round path's last stable state before it and takes
-    over its critical point; its saddle (19.0012 nm) is left by the viscous flow along n = 2 (measured 9
+    over its critical point; its saddle (19.0009 nm) is left by the viscous flow along n = 2 (measured 9
     steps), and every later saddle too (measured: one, at 18.25 nm, along n = 1, after a second critical
-    point at 18.394 nm: the neck moves sideways, 12 flow steps; with ``fem.phase_condition`` the turn about
-    the axis is no saddle's mode); every recorded state is stable, and from
+    point at 18.369 nm: the neck moves sideways, 12 flow steps); each seed is made symmetric about a mirror
+    of the state (measured: 45°, 0.928 of the n = 2 mode, then all of the n = 1 one), which every state
+    of the stable path keeps (solvers/mirror.py; its relative antisymmetric part measured at most 8.8e-8);
+    every recorded state is stable, and from
     the critical point on flattened (n = 2 amplitude above 0.04), needing less collar load than the round
-    path at the same collar radius (against the 3D round path: measured 0.884 at 18.75 nm, 0.820 at 18.5,
-    0.766 at 18.25, 0.716 at 18.0; against the axisymmetric one 0.918, 0.850, 0.792, 0.740) and with a
-    lower rise of the internal energy continued across the stable path's two remeshes (0.932 of the round
-    path's at 18.75 nm, 0.884 at 18.5, 0.842 at 18.25, 0.802 at 18.0; the remeshes' jumps −4.8 and −1.2
-    pN·nm; benchmarks/ale3d.md, "The buckled branch past 18.75 nm")."""
+    path at the same collar radius (against the 3D round path: measured 0.880 at 18.75 nm, 0.816 at 18.5,
+    0.762 at 18.25, 0.711 at 18.0; against the axisymmetric one below 0.95 and 0.9) and with a
+    lower rise of the internal energy continued across the stable path's remesh (0.929 of the round
+    path's at 18.75 nm, 0.882 at 18.5, 0.843 at 18.25, 0.807 at 18.0; the remesh's jump −2.7 pN·nm;
+    benchmarks/ale3d.md, "Mirrors")."""
     import csv
     import json
 
@@ -525,6 +527,11 @@ def test_buckling_quick_study_finds_the_bifurcation_and_follows_both_paths(run_c
     with open(tmp_path / "run" / "series_3d.csv", newline="") as fh:
         rows = list(csv.DictReader(fh))
     assert all(r["stable"] == "1" for r in rows)
+    # the mirrored mesh: each seed symmetric about a mirror of its state, and the path keeps one, to the
+    # Newton solves' error along the soft turn (measured: 2e-13 on the round path, 9e-11 after the first
+    # exit, rising to 6.6e-9 at 18.0 nm and 8.8e-8 after the remesh; a turned state is ~0.7 off every mirror)
+    assert all(e["seed_mirror_deg"] is not None for e in exits)
+    assert all(float(r["mirror_asymmetry"]) < 1e-6 for r in rows)
     buckled = [r for r in rows if float(r["collar_radius_nm"]) <= low + 1e-9]
     assert len(buckled) >= 5 and buckled[0]["left_saddle"] == "1"
     assert sum(r["left_saddle"] == "1" for r in rows) == len(exits)      # each exit flagged at its step

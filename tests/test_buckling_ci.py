@@ -338,3 +338,60 @@ def test_the_phase_condition_holds_the_turn_and_changes_the_route_not_the_equili
     model._phase_condition = True
     model.accept()                                              # N̂ of the round state, as a next step has it
     assert phase_condition(model) is None and model.stability().expected == 2      # round again: no turn row
+
+
+def test_a_mirrored_mesh_keeps_a_state_symmetric_about_its_mirror_and_aligns_the_saddle_seed():
+    """``fem.mesh_mirror`` on the CI tube (solvers/mirror.py): the unpinched equilibrium is symmetric about
+    all 8 mirror lines of the mesh (relative antisymmetric part measured 2e-12); a normal cos 2(φ − β)
+    bump with β on a mirror (22.5°) keeps that mirror, and a Newton update from there keeps it too (the
+    discrete residual and Jacobian commute with the reflection: no turn about the axis), while the same
+    bump at 10° is symmetric about no mirror. A seed cos 2(φ − φ0) N̂ with φ0 = 0.1 rad is made symmetric
+    about the mirror at 0°, its share of the mode cos 2φ0 exactly (the nodes are a D8 orbit); from the
+    10° state, symmetric about no mirror, it is left as it is."""
+    import numpy as np
+
+    from constrict.config import load_config
+    from solvers.mirror import MeshMirrors, aligned_seed
+    from studies import neck3d
+
+    model = neck3d.build_model(load_config("neck3d_buckling_ci", ["fem.mesh_mirror=true"]))
+    assert model.solve_at(0.0).converged
+    model.accept()
+    mirrors = MeshMirrors(model)
+    assert np.allclose(np.degrees(mirrors.angles), 22.5 * np.arange(8))
+    owned = model.V_u.dofmap.index_map.size_local * 3
+    print("asymmetry of the unpinched state", mirrors.asymmetry(model.w.x.array[:owned]))
+    assert mirrors.asymmetry(model.w.x.array[:owned]).max() < 1e-10
+    assert model.record()["mirror_asymmetry"] < 1e-10
+    start = model.save()
+    x = model.positions()
+    phi, z = np.arctan2(x[:, 1], x[:, 0]), x[:, 2]
+    hump = np.sin(np.pi * (z - z.min()) / (z.max() - z.min()))
+    normal = model.N.x.array.reshape(-1, 3)
+
+    def bumped(angle):
+        model.restore(start)
+        u = model.w.x.array[model.map_u].reshape(-1, 3)
+        u += (0.5 * np.cos(2 * (phi - angle)) * hump)[:, None] * normal
+        model.w.x.array[model.map_u] = u.ravel()
+        return mirrors.asymmetry(model.w.x.array[:owned])
+
+    assert bumped(np.radians(10.0)).min() > 1e-2
+    asymmetry = bumped(np.radians(22.5))
+    assert asymmetry[1] < 1e-10 and asymmetry[5] < 1e-10 and np.delete(asymmetry, [1, 5]).min() > 1e-2
+    before = model.w.x.array[:owned].copy()
+    model.newton.single_step()
+    moved = np.linalg.norm(model.w.x.array[:owned] - before) / np.linalg.norm(before)
+    after = mirrors.asymmetry(model.w.x.array[:owned])
+    print(f"Newton update: moved {moved:.3e} of the state; asymmetry about 22.5° {after[1]:.2e}")
+    assert moved > 1e-3 and after[1] < 1e-9
+    model.restore(start)
+    mode = np.zeros(owned)
+    mode[model.map_u[:owned]] = (np.cos(2 * (phi - 0.1))[:, None] * normal).ravel()[:owned]
+    seed, angle, share = aligned_seed(model, mode)
+    assert angle == pytest.approx(0.0, abs=1e-12)
+    assert share == pytest.approx(np.cos(0.2), rel=1e-9)
+    assert mirrors.asymmetry(seed)[0] < 1e-12
+    bumped(np.radians(10.0))
+    seed, angle, share = aligned_seed(model, mode)
+    assert angle is None and np.array_equal(seed, mode)

@@ -380,3 +380,12 @@ def test_neck3d_remesh_settled_by_the_flow_needs_its_friction():
         'fem.remesh_settle = "newton": must be one of "homotopy", "flow"'
     cfg = load_config("neck3d_buckling_quick", ['fem.remesh_settle="flow"'])
     assert cfg.fem.remesh_settle == "flow" and cfg.fem.remesh_flow > 0
+
+
+def test_mesh_mirror_needs_a_symmetric_mesh():
+    """fem.mesh_mirror makes each sector of fem.mesh_symmetry two mirror images: without sectors it is an
+    error that names both keys; neck3d_buckling_quick uses it."""
+    message = _error(["fem.mesh_mirror=true", "fem.mesh_symmetry=0"], name="neck3d_tube_quick")
+    assert message.startswith("fem.mesh_mirror = true needs fem.mesh_symmetry >= 3")
+    cfg = load_config("neck3d_buckling_quick")
+    assert cfg.fem.mesh_mirror and cfg.fem.mesh_symmetry == 8

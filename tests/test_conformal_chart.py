@@ -91,3 +91,45 @@ def test_symmetric_chart_is_its_own_turn_by_one_sector(rotation):
         assert np.allclose(np.hypot(x[vertices, 0], x[vertices, 1]), radius, atol=1e-9)
     whole = charts.ring_annulus_chart(1.0, 8.0, size, rings=[3.0], comm=comm)
     assert _turn_mismatch(whole, 8) > 1e-3
+
+
+def _mirror_mismatch(chart, angle: float):
+    """(largest distance from a node's mirror image about the line at ``angle`` to its nearest node, the
+    share of the cells whose mirrored vertex set is a cell)."""
+    from scipy.spatial import cKDTree
+
+    x = chart.mesh.geometry.x[:, :2]
+    distance, image = cKDTree(x).query(x @ charts.reflection(angle)[:2, :2].T)
+    cells = chart.mesh.geometry.dofmap
+    cells = np.asarray(getattr(cells, "array", cells)).reshape(chart.mesh.topology.index_map(2).size_local, -1)
+    known = {tuple(sorted(c)) for c in cells}
+    return float(distance.max()), float(np.mean([tuple(sorted(image[c])) in known for c in cells]))
+
+
+@pytest.mark.parametrize("rotation", [0.0, 0.3])
+def test_mirrored_chart_is_its_own_mirror_image_about_each_mirror_line(rotation, neck):
+    """ring_annulus_chart(symmetry = 8, mirror = True): about each of the 8 lines at rotation + kπ/8 the
+    mesh is its own mirror image, nodes onto nodes (measured 8e-15) and cells onto cells, and still its
+    own turn by one sector; about the line halfway between two mirrors it is not (the check can fail).
+    conformal_chart (a remesh's chart) keeps the mirrors, at the rotation given."""
+    def size(rho):
+        return 0.15 * max(1.0, rho) ** 0.5
+
+    chart = charts.ring_annulus_chart(1.0, 8.0, size, rings=[3.0], comm=MPI.COMM_SELF, rotation=rotation,
+                                      symmetry=8, mirror=True)
+    angles = chart.mirror_angles()
+    assert np.allclose(angles, rotation + np.arange(8) * np.pi / 8)
+    for angle in angles:
+        distance, cells = _mirror_mismatch(chart, angle)
+        assert distance < 1e-12 and cells == 1.0
+    assert _turn_mismatch(chart, 8) < 1e-12
+    distance, cells = _mirror_mismatch(chart, rotation + np.pi / 16)
+    assert distance > 1e-3 and cells < 0.95
+    assert charts.ring_annulus_chart(1.0, 8.0, size, symmetry=8, comm=MPI.COMM_SELF).mirror_angles() == ()
+    remeshed = remesh.conformal_chart(neck, 15.0, lambda q: np.full_like(q, 2.0), 32, MPI.COMM_SELF, symmetry=8,
+                                      mirror=True, rotation=rotation)
+    assert np.allclose(remeshed.mirror_angles(), angles)
+    for angle in remeshed.mirror_angles()[:2]:
+        assert _mirror_mismatch(remeshed, angle)[0] < 1e-10
+    with pytest.raises(ValueError, match="mirror"):
+        charts.ring_annulus_chart(1.0, 8.0, size, mirror=True, comm=MPI.COMM_SELF)
