@@ -342,7 +342,7 @@ def test_the_phase_condition_holds_the_turn_and_changes_the_route_not_the_equili
 
 def test_a_mirrored_mesh_keeps_a_state_symmetric_about_its_mirror_and_aligns_the_saddle_seed():
     """``fem.mesh_mirror`` on the CI tube (solvers/mirror.py): the unpinched equilibrium is symmetric about
-    all 8 mirror lines of the mesh (relative antisymmetric part measured 2e-12); a normal cos 2(φ − β)
+    all 8 mirror lines of the mesh (relative antisymmetric part measured 6.6e-13); a normal cos 2(φ − β)
     bump with β on a mirror (22.5°) keeps that mirror, and a Newton update from there keeps it too (the
     discrete residual and Jacobian commute with the reflection: no turn about the axis), while the same
     bump at 10° is symmetric about no mirror. A seed cos 2(φ − φ0) N̂ with φ0 = 0.1 rad is made symmetric
