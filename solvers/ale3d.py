@@ -580,6 +580,7 @@ class AleShellModel(ShellModel):
         self._phase_condition = bool(getattr(fem_options, "phase_condition", False))
         self._pinning = False          # equilibrate()'s solves are _pinned_solve()
         self._held = None              # within turn_held(): (its PhaseCondition, its BorderedNewton)
+        self._mirrors = None           # record()'s solvers.mirror.MeshMirrors of a mirrored chart, made once
         self._area_gradient = None
         self._area_border = (Border(self.tension, self.tension_load_form, self._area_constraint,
                                     ctol=1e-10 * self.reference_area, name="area")
@@ -1049,7 +1050,7 @@ class AleShellModel(ShellModel):
         if self.chart.mirror_angles():
             from solvers.mirror import MeshMirrors
 
-            if getattr(self, "_mirrors", None) is None:
+            if self._mirrors is None:
                 self._mirrors = MeshMirrors(self)
             owned = self.V_u.dofmap.index_map.size_local * 3
             rec["mirror_asymmetry"] = float(np.min(self._mirrors.asymmetry(self.w.x.array[:owned])))
@@ -1120,22 +1121,29 @@ class AleShellModel(ShellModel):
         return "LDLT inertia of the saddle point [Hess Pi, C^T; C, 0], C the mesh rules' rows" + turn
 
     def _nodal_rows(self):
-        """The rows that the nodal basis leaves to the reduced tangent (a new Mat, or None for none): the area
-        gradient gᵀ (``tension = "area"``), and the turn's row (:meth:`_turn_gradient`). Collective."""
+        """The rows that the nodal basis leaves to the reduced tangent (a new Mat, or None for none): those of
+        :meth:`_stack_rows` on none. Collective."""
+        return self._stack_rows(None)
+
+    def _stack_rows(self, C):
+        """C (a Mat, or None) with the constraint rows besides the mesh rules' stacked under it: the area
+        gradient gᵀ (``tension = "area"``) and the turn's row (:meth:`_turn_gradient`). A new Mat (C is
+        destroyed), or None for None and no row. Collective."""
         from solvers.stability import append_row, row_matrix
 
-        rows = row_matrix(self._area_constraint()[1]) if self.tension_mode == "area" else None
         turn = self._turn_gradient()
-        if turn is None:
-            return rows
-        if rows is None:
-            rows = row_matrix(turn)
-        else:
-            stacked = append_row(rows, turn)
-            rows.destroy()
-            rows = stacked
-        turn.destroy()
-        return rows
+        for g in ((self._area_constraint()[1] if self.tension_mode == "area" else None), turn):
+            if g is None:
+                continue
+            if C is None:
+                C = row_matrix(g)
+            else:
+                stacked = append_row(C, g)
+                C.destroy()
+                C = stacked
+        if turn is not None:
+            turn.destroy()
+        return C
 
     def _turn_gradient(self):
         """With ``fem.phase_condition``, the gradient g of the turn about the axis at the current state
@@ -1181,17 +1189,8 @@ class AleShellModel(ShellModel):
     def constraint_rows(self):
         """The rows C of the reduced stability tangent: :meth:`mesh_rule_rows`, with ``tension = "area"`` the
         area gradient gᵀ (the tension's constraint; the Hessian already holds Λ Hess A), and the turn's row
-        (:meth:`_turn_gradient`). A new Mat."""
-        from solvers.stability import append_row
-
-        C = self.mesh_rule_rows()
-        for g in ((self._area_constraint()[1] if self.tension_mode == "area" else None), self._turn_gradient()):
-            if g is None:
-                continue
-            stacked = append_row(C, g)
-            C.destroy()
-            C = stacked
-        return C
+        (:meth:`_turn_gradient`; both :meth:`_stack_rows`). A new Mat."""
+        return self._stack_rows(self.mesh_rule_rows())
 
     def mesh_rule_rows(self, jacobian=None):
         """C = Tᵀ ∂(mesh equation + mid-edge rule)/∂u at the current state: two rows per node that

@@ -98,16 +98,17 @@ class MeshMirrors:
             out[part.w_indices] = part.reflect(full, k, self.angles[k]).ravel()
         return out
 
-    def _norm(self, values: np.ndarray) -> float:
+    def norm(self, values: np.ndarray) -> float:
+        """‖v‖ over the nodal parts (all processes)."""
         local = sum(float(np.sum(values[part.w_indices] ** 2)) for part in self.parts)
         return float(np.sqrt(self.comm.allreduce(local, op=MPI.SUM)))
 
     def asymmetry(self, values: np.ndarray) -> np.ndarray:
         """Per mirror, ‖v − P_β v‖ / (2‖v‖): 0 for a field symmetric about β, 1 for an antisymmetric one."""
-        norm = self._norm(values)
+        norm = self.norm(values)
         if norm == 0.0:
             return np.zeros(len(self.angles))
-        return np.array([self._norm(values - self.reflected(values, k)) / (2.0 * norm)
+        return np.array([self.norm(values - self.reflected(values, k)) / (2.0 * norm)
                          for k in range(len(self.angles))])
 
 
@@ -135,11 +136,11 @@ def aligned_seed(model, mode: np.ndarray, least_share: float = 0.5):
     if not candidates:
         log.info("seed: the state is symmetric about none of the mesh's mirrors; the mode is seeded as it is")
         return mode, None, 0.0
-    norm = mirrors._norm(mode)
+    norm = mirrors.norm(mode)
     best, best_share, best_seed = None, 0.0, None
     for k in candidates:
         symmetric = 0.5 * (mode + mirrors.reflected(mode, k))
-        share = mirrors._norm(symmetric) / norm if norm > 0.0 else 0.0
+        share = mirrors.norm(symmetric) / norm if norm > 0.0 else 0.0
         if share > best_share:
             best, best_share, best_seed = k, share, symmetric
     if best is None or best_share < least_share:
