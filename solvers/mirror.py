@@ -123,7 +123,8 @@ def mesh_mirrors(model) -> MeshMirrors | None:
 def aligned_seed(model, mode: np.ndarray, least_share: float = 0.5):
     """A saddle's seed ``mode`` (owned entries of the unknowns) made symmetric about one of the mesh mirrors
     about which the current state is symmetric (its relative antisymmetric part below ``SYMMETRIC``): of
-    those, the mirror β whose symmetric part ½(v + P_β v) holds the largest share of ‖v‖. Returns (seed,
+    those, the mirror β whose symmetric part ½(v + P_β v) holds the largest share of ‖v‖ (of mirrors whose
+    shares agree to 1e-9, the first: the same choice on every platform). Returns (seed,
     β in rad or None, share): the mode itself and None where the chart has no mirrors, the state is
     symmetric about none, or no share reaches ``least_share`` (a mode antisymmetric about the state's
     mirrors: its branch breaks them). Collective."""
@@ -141,8 +142,8 @@ def aligned_seed(model, mode: np.ndarray, least_share: float = 0.5):
     for k in candidates:
         symmetric = 0.5 * (mode + mirrors.reflected(mode, k))
         share = mirrors.norm(symmetric) / norm if norm > 0.0 else 0.0
-        if share > best_share:
-            best, best_share, best_seed = k, share, symmetric
+        if share > best_share * (1.0 + 1e-9):     # a tie (an n = 2 mode's parts about β and β + 90° are one
+            best, best_share, best_seed = k, share, symmetric      # field) goes to the first mirror, on every platform
     if best is None or best_share < least_share:
         log.info("seed: the mode's part symmetric about the state's mirrors is %.3f of it (< %.2f); seeded as it is",
                  best_share, least_share)

@@ -346,7 +346,8 @@ def test_a_mirrored_mesh_keeps_a_state_symmetric_about_its_mirror_and_aligns_the
     bump with β on a mirror (22.5°) keeps that mirror, and a Newton update from there keeps it too (the
     discrete residual and Jacobian commute with the reflection: no turn about the axis), while the same
     bump at 10° is symmetric about no mirror. A seed cos 2(φ − φ0) N̂ with φ0 = 0.1 rad is made symmetric
-    about the mirror at 0°, its share of the mode cos 2φ0 exactly (the nodes are a D8 orbit); from the
+    about the mirror at 0°, its share of the mode cos 2φ0 exactly (the nodes are a D8 orbit; its part
+    about 90° is the same field, and the tie goes to the first mirror on Debian 12 and 13 alike); from the
     10° state, symmetric about no mirror, it is left as it is."""
     import numpy as np
 
