@@ -142,8 +142,9 @@ def aligned_seed(model, mode: np.ndarray, least_share: float = 0.5):
     for k in candidates:
         symmetric = 0.5 * (mode + mirrors.reflected(mode, k))
         share = mirrors.norm(symmetric) / norm if norm > 0.0 else 0.0
-        if share > best_share * (1.0 + 1e-9):     # a tie (an n = 2 mode's parts about β and β + 90° are one
-            best, best_share, best_seed = k, share, symmetric      # field) goes to the first mirror, on every platform
+        # a tie (an n = 2 mode's parts about β and β + 90° are one field) goes to the first mirror, on every platform
+        if share > best_share * (1.0 + 1e-9):
+            best, best_share, best_seed = k, share, symmetric
     if best is None or best_share < least_share:
         log.info("seed: the mode's part symmetric about the state's mirrors is %.3f of it (< %.2f); seeded as it is",
                  best_share, least_share)
